@@ -39,6 +39,20 @@ def test_family_constructors():
     np.testing.assert_allclose(lg.nominal, 2 / ((1j * OMEGA + 2) * (1j * OMEGA + 25)))
 
 
+def test_per_parameter_spacing():
+    mixed = tp.grid_template(example1, RANGES, 3, OMEGA, spacing=dict(k="log", a="linear", b="linear"))
+    np.testing.assert_allclose(np.unique(mixed.params["k"]), [1, np.sqrt(10), 10])
+    np.testing.assert_allclose(np.unique(mixed.params["a"]), [1, 3, 5])
+    np.testing.assert_allclose(np.unique(mixed.params["b"]), [20, 25, 30])
+    np.testing.assert_allclose(mixed.points, example1(mixed.params, OMEGA))
+    with pytest.raises(ValueError, match="every parameter"):
+        tp.grid_template(example1, RANGES, 3, OMEGA, spacing=dict(k="log"))
+    with pytest.raises(ValueError, match=r"spacing\['a'\]"):
+        tp.grid_template(example1, RANGES, 3, OMEGA, spacing=dict(k="log", a="cubic", b="log"))
+    with pytest.raises(ValueError, match="positive"):
+        tp.grid_template(example1, dict(k=(-1.0, 1.0)), 3, OMEGA, spacing=dict(k="log"))
+
+
 @pytest.mark.parametrize(
     "call, match",
     [

@@ -39,7 +39,7 @@ practical input.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 import scipy.spatial
@@ -269,7 +269,8 @@ def _family_template(
 
 def grid_template(
     plant: Plant, ranges: Mapping[str, tuple[float, float]], n: int | Mapping[str, int], omega: np.ndarray,
-    nominal: Mapping[str, float] | None = None, unwrap: str = "nominal", spacing: str = "linear",
+    nominal: Mapping[str, float] | None = None, unwrap: str = "nominal",
+    spacing: str | Mapping[str, str] = "linear",
 ) -> Template:
     """Template from a full parameter grid.
 
@@ -286,8 +287,10 @@ def grid_template(
     nominal : dict, optional
         Nominal parameters (default: midpoints).
     unwrap : {"nominal", "frequency"}
-    spacing : {"linear", "log"}
-        Grid spacing (log needs positive ranges).
+    spacing : {"linear", "log"} or dict
+        Grid spacing of every parameter, or per parameter ``{name: "linear" | "log"}`` (every
+        parameter named; log needs a positive range), e.g. a gain spread over decades on a log
+        axis and a pole on a linear one.
 
     Returns
     -------
@@ -308,11 +311,10 @@ def grid_template(
         raise ValueError(f"n must give a count for every parameter {sorted(rng)}, got {sorted(n)}")
     counts = {k: check_count(f"n[{k!r}]" if isinstance(n, Mapping) else "n", n[k] if isinstance(n, Mapping) else n, 1)
               for k in rng}
-    if spacing not in ("linear", "log"):
-        raise ValueError(f"spacing must be 'linear' or 'log', got {spacing!r}")
+    kinds = _spacings(spacing, rng)
     axes = []
     for k, (lo, hi) in rng.items():
-        if spacing == "log":
+        if kinds[k] == "log":
             if lo <= 0:
                 raise ValueError(f"log spacing needs positive ranges; ranges[{k!r}] = {(lo, hi)}")
             axes.append(np.geomspace(lo, hi, counts[k]))
@@ -321,6 +323,20 @@ def grid_template(
     mesh = np.meshgrid(*axes, indexing="ij")
     params = {k: m.ravel() for k, m in zip(rng, mesh)}
     return _family_template(plant, params, omega, nominal, rng, unwrap)
+
+
+def _spacings(spacing: Any, rng: Mapping[str, tuple[float, float]]) -> dict[str, str]:
+    """``{name: "linear" | "log"}`` for every parameter of ``rng`` from one or per-parameter spacings."""
+    if isinstance(spacing, Mapping):
+        if set(spacing) != set(rng):
+            raise ValueError(f"spacing must name every parameter {sorted(rng)}, got {sorted(spacing)}")
+        kinds = dict(spacing)
+    else:
+        kinds = {k: spacing for k in rng}
+    for k, v in kinds.items():
+        if v not in ("linear", "log"):
+            raise ValueError(f"spacing[{k!r}] must be 'linear' or 'log', got {v!r}")
+    return kinds
 
 
 def random_template(
