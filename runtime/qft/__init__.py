@@ -15,6 +15,7 @@ module              concept
 ``controller``      the factored :class:`Controller` (a python-control citizen)
 ``realisation``     well-scaled state-space realisations
 ``families``        state-space plant families, closed-loop families, frequency responses
+``delay``           plant families with transport delays, Pade approximants
 ``stability``       closed-loop stability of a family or a nominal plant
 ``loopshape``       automatic loop shaping (:func:`shape_loop`)
 ``iteration``       shape, check densely, add failing frequencies, reshape
@@ -37,6 +38,7 @@ from .elements import *  # noqa: F401,F403
 from .controller import *  # noqa: F401,F403
 from .realisation import *  # noqa: F401,F403
 from .families import *  # noqa: F401,F403
+from .delay import *  # noqa: F401,F403
 from .stability import *  # noqa: F401,F403
 from .loopshape import *  # noqa: F401,F403
 from .iteration import *  # noqa: F401,F403
@@ -44,11 +46,11 @@ from .prefilter import *  # noqa: F401,F403
 from .simulation import *  # noqa: F401,F403
 from .checks import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
-from . import (checks, controller, elements, families, horowitz, interval, iteration, loopshape, plots, prefilter,
+from . import (checks, controller, delay, elements, families, horowitz, interval, iteration, loopshape, plots, prefilter,
                realisation, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
-MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, stability,
+MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay, stability,
            loopshape, iteration, prefilter, simulation, checks, plots)
 
 __all__ = [name for module in MODULES for name in module.__all__]

@@ -7,7 +7,13 @@ One routine, :func:`closed_loop_stability` (plant first, then controller):
   closed-loop state matrix (well-scaled realisation of ``G``), so a cancelled unstable mode
   counts as unstable; with a prefilter its own poles are added (the loop is block triangular);
 * a callable ``plant(omega) -> P0(j omega)`` (e.g. an irrational nominal plant) uses the Nyquist
-  criterion on an adaptive grid.
+  criterion on an adaptive grid;
+* a frequency-response-only family, a callable ``plant(omega) -> (m, n)`` with the open-loop
+  right half-plane and origin pole counts given (one for all or one per member), or a
+  :class:`~trilayer.runtime.qft.delay.DelayFamily` whose counts come from the eigenvalues of its
+  rational part (a hidden unstable mode is counted, so it makes the member unstable), uses the
+  Nyquist criterion for every member on one shared adaptive grid (vectorised over members). The
+  count needs ``|L| < 0.5`` at the top of the grid (a loop that does not roll off raises).
 
 A pole ``p`` counts as stable when ``Re(p) < -tol * max(1, |p|)``.
 """
@@ -23,12 +29,14 @@ import control
 import numpy as np
 
 from .controller import Controller
-from .elements import Differentiator, Integrator
+from .delay import DelayFamily
 from .families import ClosedLoopFamily, as_state_space_family, closed_loop_family
 from .realisation import state_space_arrays, well_scaled_realisation
-from .validation import check_real, nominal_response
+from .validation import check_real, check_siso, lti_frequency_response, nominal_response, short_repr, zeros_poles_gain
 
 __all__ = ["StabilityCheck", "closed_loop_stability"]
+
+_CHUNK = 64  # members per Nyquist block
 
 
 @dataclass(frozen=True)
@@ -83,22 +91,24 @@ def closed_loop_stability(plant: Any, controller: Any = None, prefilter: Any = N
 
     Parameters
     ----------
-    plant : plant family, control.LTI, ClosedLoopFamily or callable
+    plant : plant family, control.LTI, ClosedLoopFamily, DelayFamily or callable
         A family accepted by :func:`~trilayer.runtime.qft.families.as_state_space_family` (one
-        python-control system is a family of one), an assembled :class:`ClosedLoopFamily`, or a
-        callable ``plant(omega) -> P0(j omega)`` (Nyquist criterion; ``controller`` must then be a
-        :class:`~trilayer.runtime.qft.controller.Controller`).
+        python-control system is a family of one), an assembled :class:`ClosedLoopFamily`, a
+        :class:`~trilayer.runtime.qft.delay.DelayFamily` (Nyquist per member), or a callable
+        ``plant(omega)`` returning ``P0(j omega)`` of shape ``(n,)`` (one plant) or ``(m, n)``
+        (a family; Nyquist per member).
     controller : control.LTI or Controller
         Feedback controller ``G``; required unless ``plant`` is a ``ClosedLoopFamily``.
     prefilter : control.LTI or Controller, optional
         Prefilter ``F``: its own poles are added (pole method only).
     tol : float
         Relative margin: a pole ``p`` is stable when ``Re(p) < -tol * max(1, |p|)``.
-    plant_unstable_poles : int
-        Callable plants only: number of open right half-plane poles of ``P0``.
-    plant_origin_poles : int
-        Callable plants only: number of poles of ``P0`` at ``s = 0``. Other poles on the
-        imaginary axis are not supported.
+    plant_unstable_poles : int or array_like of int
+        Callable plants only: number of open right half-plane poles of ``P0`` (one per member
+        allowed for a callable family).
+    plant_origin_poles : int or array_like of int
+        Callable plants only: number of poles of ``P0`` at ``s = 0`` (likewise). Other poles on
+        the imaginary axis are not supported.
     omega_range : (float, float), optional
         Callable plants only: band over which the loop is traced (default: six decades beyond the
         controller's corner frequencies on each side).
@@ -118,14 +128,26 @@ def closed_loop_stability(plant: Any, controller: Any = None, prefilter: Any = N
     tol = check_real("tol", tol)
     if tol < 0:
         raise ValueError(f"tol: expected a finite value >= 0, got {tol!r}")
+    if isinstance(plant, DelayFamily):
+        return _delay_family_stability(plant, controller, tol, omega_range)
     if callable(plant) and not isinstance(plant, (control.LTI, ClosedLoopFamily)) \
             and not callable(getattr(plant, "to_statespace_arrays", None)):
-        if not isinstance(controller, Controller):
-            raise TypeError(f"controller must be a Controller for a callable plant, got {controller!r}")
+        if controller is None:
+            raise ValueError("controller: required for a callable plant")
+        check_siso(controller, "controller")
+        probe = np.asarray(plant(np.array([1.0, 2.0])))
+        if probe.ndim == 2:  # a family: plant(omega) -> (m, n)
+            m = probe.shape[0]
+            p_rhp = _per_member("plant_unstable_poles", plant_unstable_poles, m)
+            p_origin = _per_member("plant_origin_poles", plant_origin_poles, m)
+            z, n_cw, marginal = _nyquist_family(controller, plant, p_rhp, p_origin, _corners(controller),
+                                                omega_range)
+            return _nyquist_check(z, n_cw, marginal, tol)
+        if not isinstance(controller, Controller) and not isinstance(controller, control.LTI):
+            raise TypeError(f"controller must be a Controller or an LTI system for a callable plant, "
+                            f"got {controller!r}")
         z, n_cw = _nyquist(controller, plant, plant_unstable_poles, plant_origin_poles, omega_range)
-        one = np.ones(1)
-        return StabilityCheck(np.zeros((0, 1), complex), np.full(1, np.nan), one * (z == 0) > 0,
-                              (one * z).astype(int), (one * n_cw).astype(int), "nyquist", tol)
+        return _nyquist_check(np.array([z]), np.array([n_cw]), np.zeros(1, bool), tol)
     if isinstance(plant, ClosedLoopFamily):
         loops = plant
     else:
@@ -157,44 +179,135 @@ def closed_loop_stability(plant: Any, controller: Any = None, prefilter: Any = N
     return StabilityCheck(poles, max_re, bad == 0, bad, np.zeros(loops.n_members, int), "poles", tol)
 
 
+def _nyquist_check(z: np.ndarray, n_cw: np.ndarray, marginal: np.ndarray, tol: float) -> StabilityCheck:
+    m = z.size
+    unstable = np.where(marginal, np.maximum(z, 1), z).astype(int)
+    return StabilityCheck(np.zeros((0, m), complex), np.full(m, np.nan), unstable == 0, unstable,
+                          n_cw.astype(int), "nyquist", tol)
+
+
+def _per_member(name: str, value: Any, m: int) -> np.ndarray:
+    v = np.asarray(value)
+    if not np.issubdtype(v.dtype, np.integer) or v.ndim > 1 or (v.ndim == 1 and v.size != m) or np.any(v < 0):
+        raise ValueError(f"{name} must be an integer >= 0 or one per member ({m},), got {short_repr(value)}")
+    return np.broadcast_to(v, (m,)).astype(int)
+
+
+def _delay_family_stability(plant: DelayFamily, controller: Any, tol: float,
+                            omega_range: tuple[float, float] | None) -> StabilityCheck:
+    """Nyquist count of every member of a delay family; open-loop poles from ``R``'s eigenvalues."""
+    if controller is None:
+        raise ValueError("controller: required for a DelayFamily")
+    check_siso(controller, "controller")
+    poles = plant.open_loop_poles()  # (n, m)
+    counts = np.array([_origin_and_rhp(poles[:, i]) for i in range(plant.n_members)]).reshape(-1, 2)
+    corners = np.abs(poles[np.abs(poles) > 0])
+    tau = plant.delay[plant.delay > 0]
+    corners = np.concatenate([corners, _corners(controller), 1.0 / tau])
+    out = [[], [], []]
+    for start in range(0, plant.n_members, _CHUNK):  # members in chunks: memory (chunk, n_grid)
+        idx = np.arange(start, min(start + _CHUNK, plant.n_members))
+        sub = plant.subset(idx)
+        res = _nyquist_family(controller, sub.response, counts[idx, 1], counts[idx, 0], corners, omega_range)
+        for k in range(3):
+            out[k].append(res[k])
+    return _nyquist_check(*(np.concatenate(x) for x in out), tol)
+
+
+def _corners(controller: Any) -> np.ndarray:
+    z, p, _ = zeros_poles_gain(controller, "controller")
+    c = np.abs(np.concatenate([z, p]))
+    return c[c > 0]
+
+
+def _origin_and_rhp(roots: np.ndarray) -> tuple[int, int]:
+    """(poles at s = 0, poles with Re > 0) of one set of roots; other imaginary-axis roots raise."""
+    scale = max(1.0, float(np.max(np.abs(roots), initial=0.0)))
+    at_zero = np.abs(roots) <= 1e-10 * scale
+    on_axis = (np.abs(roots.real) <= 1e-12 * scale) & ~at_zero
+    if np.any(on_axis):
+        raise ValueError(f"a pole on the imaginary axis at {roots[on_axis][0]:.6g} (other than s = 0) is not "
+                         "supported by the Nyquist test")
+    return int(np.sum(at_zero)), int(np.sum((roots.real > 0) & ~at_zero))
+
+
 def _nyquist(
-    controller: Controller,
+    controller: Any,
     plant: Callable[[np.ndarray], np.ndarray],
     p_rhp: int,
     p_origin: int,
     omega_range: tuple[float, float] | None,
 ) -> tuple[int, int]:
-    """Closed-loop right half-plane poles ``Z = N + P`` and clockwise encirclements ``N``."""
-    corners = np.abs(np.concatenate([controller.zeros, controller.poles]))
-    corners = corners[corners > 0]
+    """Closed-loop right half-plane poles ``Z = N + P`` and clockwise encirclements ``N`` of one
+    callable nominal plant (a family of one, see :func:`_nyquist_family`)."""
+    corners = _corners(controller)
+    z, n_cw, marginal = _nyquist_family(controller, lambda w: nominal_response(plant, w)[None, :],
+                                        np.array([p_rhp]), np.array([p_origin]), corners, omega_range,
+                                        check_tail=False)
+    if marginal[0]:
+        raise ValueError("Nyquist plot passes through -1: marginal stability")
+    return int(z[0]), int(n_cw[0])
+
+
+def _nyquist_family(
+    controller: Any,
+    plant: Callable[[np.ndarray], np.ndarray],
+    p_rhp: np.ndarray,
+    p_origin: np.ndarray,
+    corners: np.ndarray,
+    omega_range: tuple[float, float] | None,
+    check_tail: bool = True,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Z, N, marginal)`` per member of a family given by ``plant(omega) -> (m, n)``.
+
+    One adaptive grid shared by the members: intervals are halved (in log omega, all at once)
+    until every member's phase step of ``1 + L`` is below 0.3 rad, so the unwrapped phase follows
+    every curve; a delay's fast phase rotation is refined only where ``|L|`` is large enough
+    for ``1 + L`` to turn. ``marginal``: the curve passes within 1e-12 of -1 or could not be
+    resolved (members counted unstable).
+    """
     lo_c, hi_c = (corners.min(), corners.max()) if corners.size else (1.0, 1.0)
     w_lo, w_hi = omega_range if omega_range is not None else (lo_c * 1e-6, hi_c * 1e6)
     if not 0 < w_lo < w_hi:
         raise ValueError(f"omega_range must satisfy 0 < lo < hi, got {omega_range!r}")
-    # adaptive grid: refine (vectorised, whole intervals at once) until every phase step of
-    # 1 + L0 is below 0.3 rad, so the unwrapped phase follows the curve
+    zc, pc, _ = zeros_poles_gain(controller, "controller")
+    g_origin, g_rhp = _origin_and_rhp(pc)
+    g_origin -= int(np.sum(np.abs(zc) <= 1e-10 * max(1.0, float(np.max(np.abs(zc), initial=0.0)))))
+
+    def one_plus_loop(w: np.ndarray) -> np.ndarray:
+        values = np.asarray(plant(w), dtype=complex)
+        if values.ndim != 2 or values.shape[1] != w.size:
+            raise ValueError(f"plant(omega) must return (n_members, {w.size}), got shape {values.shape}")
+        if not np.all(np.isfinite(values)):
+            raise ValueError("plant: frequency response is not finite on the Nyquist grid")
+        return 1.0 + lti_frequency_response(controller, w, "controller")[None, :] * values
+
     w = np.geomspace(w_lo, w_hi, 2000)
-    for _ in range(12):
-        f = 1.0 + controller.at_omega(w) * nominal_response(plant, w)
-        step = np.abs(np.angle(f[1:] / f[:-1]))
-        big = step > 0.3
+    f = one_plus_loop(w)
+    resolved = False
+    for _ in range(16):
+        step = np.abs(np.angle(f[:, 1:] / f[:, :-1]))
+        big = np.any(step > 0.3, axis=0)
         if not big.any():
+            resolved = True
             break
         mids = np.sqrt(w[:-1][big] * w[1:][big])
-        w = np.sort(np.concatenate([w, mids]))
-    else:
-        raise ValueError("could not resolve the phase of 1 + L0: the Nyquist plot passes "
-                         "(numerically) through -1 (marginal stability)")
-    if np.min(np.abs(f)) < 1e-12:
-        raise ValueError("Nyquist plot passes through -1: marginal stability")
-    dphase = np.sum(np.angle(f[1:] / f[:-1]))
-    k_origin = sum(e.count for e in controller.elements if isinstance(e, Integrator))
-    k_origin -= sum(e.count for e in controller.elements if isinstance(e, Differentiator))
-    k_origin += p_origin
+        f_mid = one_plus_loop(mids)
+        order = np.argsort(np.concatenate([w, mids]), kind="stable")
+        w = np.concatenate([w, mids])[order]
+        f = np.concatenate([f, f_mid], axis=1)[:, order]
+    step = np.angle(f[:, 1:] / f[:, :-1])
+    marginal = (np.min(np.abs(f), axis=1) < 1e-12) | (np.max(np.abs(step), axis=1) > 0.3 if not resolved else False)
+    tail = np.abs(f[:, -1] - 1.0)
+    if check_tail and np.any(tail >= 0.5):
+        worst = int(np.argmax(tail))
+        raise ValueError(f"the loop does not roll off: |L(j {w[-1]:.3g})| = {tail[worst]:.3g} for member {worst}; "
+                         "the Nyquist count needs |L| < 0.5 at the top of the grid (raise omega_range)")
+    dphase = np.sum(step, axis=1)
+    k_origin = np.maximum(p_origin + g_origin, 0)
     # D-contour (clockwise): both halves of the j-axis give 2*dphase (conjugate symmetry), the
-    # indentation around poles at the origin adds -k*pi, the infinite arc adds 0 (proper loop).
-    total = 2.0 * dphase - max(k_origin, 0) * math.pi
-    n_cw = int(round(-total / (2 * math.pi)))
-    p_total = p_rhp + int(np.sum(controller.poles.real > 0))
-    z = n_cw + p_total
-    return z, n_cw
+    # indentation around poles at the origin adds -k*pi, the infinite arc adds 0 (|L| -> small).
+    total = 2.0 * dphase - k_origin * math.pi
+    n_cw = np.round(-total / (2 * math.pi)).astype(int)
+    z = n_cw + p_rhp + g_rhp
+    return z, n_cw, marginal
