@@ -108,3 +108,90 @@ def test_nyquist_family_input_checks():
     with pytest.raises(ValueError, match="roll off"):  # a biproper loop with a delay never rolls off
         qft.closed_loop_stability(qft.delay_family([control.tf([2.0, 1.0], [1.0, 1.0])], 0.1),
                                   qft.Controller((qft.Gain(1.0),)))
+
+
+# ---------------------------------------------------------------------------------------------
+# time simulation with the delay line
+# ---------------------------------------------------------------------------------------------
+def _method_of_steps(plant, controller, tau, t_end, r=1.0, d_i=0.0):
+    """Independent reference: the delay differential equation solved interval by interval
+    (length tau, on which the delayed input is a known smooth function) by scipy's solve_ivp at
+    rtol 1e-12, for x_P' = A_P x_P + B_P ((u + d_i)(t - tau)), x_G' = A_G x_G + B_G (r - y),
+    u = C_G x_G + D_G (r - y); (u + d_i) = 0 before t = 0."""
+    from scipy.integrate import solve_ivp
+
+    p, g = control.ss(plant), control.ss(controller.to_zpk())
+    ap, bp, cp = (np.asarray(x, float) for x in (p.A, p.B, p.C))
+    ag, bg, cg, dg = (np.asarray(x, float) for x in (g.A, g.B, g.C, g.D))
+    n, ng = ap.shape[0], ag.shape[0]
+
+    def s_of(z):  # u + d_i from the state
+        e = r - cp @ z[:n]
+        return (cg @ z[n:] + dg @ e)[0] + d_i
+
+    pieces = []
+
+    def rhs(t, z):  # on interval k the delayed input comes from interval k - 1 (zero for k = 0)
+        v = s_of(pieces[-1].sol(t - tau)) if pieces else 0.0
+        e = r - (cp @ z[:n])[0]
+        return np.concatenate([ap @ z[:n] + bp[:, 0] * v, ag @ z[n:] + bg[:, 0] * e])
+
+    z0 = np.zeros(n + ng)
+    for k in range(int(np.ceil(t_end / tau))):
+        sol = solve_ivp(rhs, (k * tau, (k + 1) * tau), z0, rtol=1e-12, atol=1e-14, dense_output=True)
+        pieces.append(sol)
+        z0 = sol.y[:, -1]
+
+    def y(t):
+        k = np.minimum((t // tau).astype(int), len(pieces) - 1)
+        return np.array([(cp @ pieces[kk].sol(tt)[:n])[0] for kk, tt in zip(k, t)])
+
+    return y
+
+
+FOPDT = control.tf([2.0], [1.0, 1.0])
+
+
+@pytest.mark.parametrize("scale", [1.0, 1.0003])  # a delay on a sample, and between two samples
+def test_delay_line_step_converges_at_second_order_to_the_method_of_steps(scale):
+    G = qft.Controller((qft.Gain(0.8),))
+    ref = _method_of_steps(FOPDT, G, 0.5, 4.5)
+    errors = []
+    for n in (201, 401, 801):
+        t = np.linspace(0.0, 4.0 * scale, n)
+        res = qft.simulate_delay_family(qft.delay_family([FOPDT], 0.5), G, t, reference=1.0)
+        assert np.all(res.output[0, t < 0.5 - 1e-12] == 0.0)  # nothing before the delay has passed
+        errors.append(np.abs(res.output[0] - ref(t)).max())
+    assert errors[-1] < 1e-5
+    assert errors[0] / errors[1] > 3.5 and errors[1] / errors[2] > 3.5  # O(dt^2)
+
+
+def test_delay_line_family_with_pi_control_and_input_disturbance():
+    """Two members with different delays (one off the grid), a PI controller with feedthrough
+    (u jumps at t = 0), an input disturbance; each member against its method-of-steps solution."""
+    plant = control.tf([1.0], [1.0, 1.4, 1.0])
+    G = qft.Controller((qft.Gain(0.6), qft.Integrator(), qft.RealZero(0.7)))
+    taus = (0.3, 0.4567)
+    fam = qft.delay_family([plant, plant], list(taus))
+    t = np.linspace(0.0, 6.0, 1201)
+    res = qft.simulate_delay_family(fam, G, t, reference=1.0, input_disturbance=0.2)
+    for i, tau in enumerate(taus):
+        ref = _method_of_steps(plant, G, tau, 6.5, r=1.0, d_i=0.2)
+        assert np.abs(res.output[i] - ref(t)).max() < 2e-5
+    np.testing.assert_allclose(res.error, 1.0 - res.output)
+
+
+def test_zero_delay_agrees_with_the_rational_simulation():
+    plants = [control.tf([2.0, 1.0], [1.0, 1.0, 3.0]), control.tf([1.0, 2.0], [1.0, 1.0, 4.0])]
+    G = qft.Controller((qft.Gain(2.0), qft.Integrator(), qft.RealZero(1.0), qft.RealPole(10.0)))
+    F = qft.Controller((qft.Gain(1.0), qft.RealPole(3.0)))
+    kw = dict(reference=1.0, input_disturbance=0.3, output_disturbance=0.2, sensor_noise=lambda t: 0.1 * np.sin(t))
+    diffs = []
+    for n in (501, 1001):
+        t = np.linspace(0.0, 5.0, n)
+        a = qft.simulate_family(qft.closed_loop_family(plants, G, F), t, **kw)
+        b = qft.simulate_delay_family(qft.delay_family(plants, 0.0), G, t, F, **kw)
+        diffs.append(max(np.abs(a.output - b.output).max(), np.abs(a.control - b.control).max()))
+    assert diffs[1] < 5e-5 and diffs[0] / diffs[1] > 3.5  # the same loop, to second order
+    with pytest.raises(TypeError, match="DelayFamily"):
+        qft.simulate_delay_family(plants, G, t)
