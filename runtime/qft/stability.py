@@ -284,6 +284,11 @@ def _nyquist_family(
 
     w = np.geomspace(w_lo, w_hi, 2000)
     f = one_plus_loop(w)
+    tail = np.abs(f[:, -1] - 1.0)
+    if check_tail and np.any(tail >= 0.5):
+        worst = int(np.argmax(tail))
+        raise ValueError(f"the loop does not roll off: |L(j {w[-1]:.3g})| = {tail[worst]:.3g} for member {worst}; "
+                         "the Nyquist count needs |L| < 0.5 at the top of the grid (raise omega_range)")
     resolved = False
     for _ in range(16):
         step = np.abs(np.angle(f[:, 1:] / f[:, :-1]))
@@ -298,11 +303,6 @@ def _nyquist_family(
         f = np.concatenate([f, f_mid], axis=1)[:, order]
     step = np.angle(f[:, 1:] / f[:, :-1])
     marginal = (np.min(np.abs(f), axis=1) < 1e-12) | (np.max(np.abs(step), axis=1) > 0.3 if not resolved else False)
-    tail = np.abs(f[:, -1] - 1.0)
-    if check_tail and np.any(tail >= 0.5):
-        worst = int(np.argmax(tail))
-        raise ValueError(f"the loop does not roll off: |L(j {w[-1]:.3g})| = {tail[worst]:.3g} for member {worst}; "
-                         "the Nyquist count needs |L| < 0.5 at the top of the grid (raise omega_range)")
     dphase = np.sum(step, axis=1)
     k_origin = np.maximum(p_origin + g_origin, 0)
     # D-contour (clockwise): both halves of the j-axis give 2*dphase (conjugate symmetry), the
