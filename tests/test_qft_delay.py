@@ -1,5 +1,6 @@
 """Delay plants: Pade helper, exact delay responses, Nyquist stability of every member."""
 
+import json
 import math
 
 import control
@@ -195,3 +196,62 @@ def test_zero_delay_agrees_with_the_rational_simulation():
     assert diffs[1] < 5e-5 and diffs[0] / diffs[1] > 3.5  # the same loop, to second order
     with pytest.raises(TypeError, match="DelayFamily"):
         qft.simulate_delay_family(plants, G, t)
+
+
+# ---------------------------------------------------------------------------------------------
+# check_design on delay and frequency-response-only families
+# ---------------------------------------------------------------------------------------------
+PI = qft.Controller((qft.Gain(0.35), qft.Integrator(), qft.RealZero(1.0)))
+
+
+def test_check_design_of_a_delay_family():
+    taus = np.array([0.2, 0.35, 0.5])
+    fam = qft.delay_family([FOPDT] * 3, taus)
+    specs = [qft.robust_stability(1.6), qft.output_disturbance(2.5)]
+    step = qft.StepSpec(overshoot=0.3, settling_time=8.0)
+    result = qft.check_design(fam, PI, specs=specs, step_spec=step, t=np.linspace(0.0, 12.0, 2401))
+    assert result.stability.method == "nyquist" and result.stability.family_stable
+    # frequency checks: the exact delay response, against a direct dense evaluation
+    w = np.logspace(-2, 2, 20001)
+    p = np.array([FOPDT(1j * w) * np.exp(-1j * w * tau) for tau in taus])
+    loop = PI.at_omega(w) * p
+    np.testing.assert_allclose(result.frequency[0].worst_magnitude, np.abs(loop / (1 + loop)).max(axis=1), rtol=1e-6)
+    # the step against the method of steps, member by member
+    t = result.responses["step"].time
+    for i, tau in enumerate(taus):
+        ref = _method_of_steps(FOPDT, PI, tau, 12.5)(t)
+        assert np.abs(result.responses["step"].output[i] - ref).max() < 1e-4
+        over = max(ref.max() - 1.0, 0.0)
+        assert result.step.overshoot[i] == pytest.approx(over, abs=1e-4)
+    rows = {r.name: r for r in result.rows()}
+    assert rows["closed_loop_stability"].passed and rows["step_overshoot"].applicable
+    json.dumps(result.checks(), allow_nan=False)
+
+
+def test_unstable_loop_makes_every_downstream_verdict_not_applicable():
+    # the third member (delay 1.2 s) is unstable under this PI controller (Pade-10 poles confirm)
+    taus = [0.2, 0.35, 1.2]
+    G = qft.Controller((qft.Gain(0.9), qft.Integrator(), qft.RealZero(1.0)))
+    poles = control.feedback(G.to_zpk() * FOPDT * qft.pade(1.2, 10), 1).poles()
+    assert poles.real.max() > 0
+    fam = qft.delay_family([FOPDT] * 3, taus)
+    result = qft.check_design(fam, G, specs=[qft.robust_stability(100.0)],
+                              step_spec=qft.StepSpec(overshoot=0.9, settling_time=50.0),
+                              t=np.linspace(0.0, 20.0, 801))
+    np.testing.assert_array_equal(result.stability.stable, [True, True, False])
+    rows = result.rows()
+    assert rows[0].name == "closed_loop_stability" and rows[0].passed is False
+    assert all(r.passed is None and not r.applicable for r in rows[1:])
+    assert not result.passed
+    table = result.summary().splitlines()
+    assert "yes" not in " ".join(table[2:]).split() and sum("n/a" in line for line in table) == len(rows) - 1
+    checks = result.checks()
+    assert checks["stability"]["applicable"] is False and checks["stability"]["passed"] is None
+
+
+def test_check_design_of_a_frequency_response_family():
+    fam = qft.delay_family([FOPDT] * 2, [0.2, 0.35])
+    result = qft.check_design(fam.response, PI, specs=[qft.robust_stability(1.6)])
+    assert result.step is None and result.stability.method == "nyquist" and result.stability.family_stable
+    direct = qft.check_design(fam, PI, specs=[qft.robust_stability(1.6)], t=np.linspace(0.0, 5.0, 101))
+    np.testing.assert_allclose(result.frequency[0].worst_magnitude, direct.frequency[0].worst_magnitude, rtol=1e-9)

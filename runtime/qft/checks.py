@@ -40,6 +40,7 @@ callable of ``omega`` (rad/s), or a python-control LTI object whose ``|B(j omega
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -51,7 +52,9 @@ import numpy as np
 
 from .families import (ClosedLoopFamily, FamilyEvaluator, StateSpaceFamily, as_state_space_family,
                        closed_loop_family, closed_loop_magnitude)
-from .simulation import FamilyTimeResponse, ResponseMetrics, StepMetrics, simulate_family, step_metrics
+from .delay import DelayFamily
+from .simulation import (FamilyTimeResponse, ResponseMetrics, StepMetrics, simulate_delay_family, simulate_family,
+                         step_metrics)
 from .specs import FORMULA, ClosedLoopSpec, StepSpec, TrackingSpec
 from .stability import StabilityCheck, closed_loop_stability
 from .validation import check_omega, lti_frequency_response, zeros_poles_gain
@@ -286,6 +289,9 @@ def check_frequency_specs(plant: Any, controller: Any, specs: Sequence[Any], pre
     source = _PlantSource(plant, grid)
     if grid is None:
         corners = _corner_frequencies(source.evaluator, (controller, prefilter))
+        if isinstance(plant, DelayFamily):  # the rational part's poles and the delays' 1/tau
+            extra = np.concatenate([np.abs(plant.open_loop_poles()).ravel(), 1.0 / plant.delay[plant.delay > 0]])
+            corners = np.concatenate([corners, extra[np.isfinite(extra) & (extra > 0)]])
     grids = []
     for view in views:
         w = grid if grid is not None else _default_grid(view.band, corners, points_per_decade)
@@ -373,6 +379,10 @@ class ReportRow:
         Index of the member that attains ``achieved``.
     where : str
         Where it happens (frequency), if meaningful.
+    applicable : bool
+        False when the verdict does not apply: every row after ``closed_loop_stability`` of a
+        design with an unstable member (its frequency responses and time responses describe no
+        steady behaviour), whose ``passed`` is then None.
     """
 
     name: str
@@ -382,6 +392,7 @@ class ReportRow:
     passed: bool | None
     worst_member: int
     where: str
+    applicable: bool = True
 
 
 def jsonable(x: Any) -> Any:
@@ -442,10 +453,20 @@ class DesignCheck:
     responses: dict[str, FamilyTimeResponse] = field(default_factory=dict)
 
     def rows(self) -> list[ReportRow]:
-        """The report table: one row per checked requirement, then informative rows."""
+        """The report table: one row per checked requirement, then informative rows.
+
+        With an unstable member every row after ``closed_loop_stability`` is "not applicable"
+        (``passed`` None, ``applicable`` False, printed ``n/a``): never a "yes" next to an
+        unstable loop.
+        """
         st = self.stability
-        out = [ReportRow("closed_loop_stability", "max Re(closed-loop pole)", f"< {-st.tol:g}" if st.tol else "< 0",
-                   float(st.max_real_part.max()), st.family_stable, st.worst_member, "")]
+        if st.method == "nyquist":
+            first = ReportRow("closed_loop_stability", "closed-loop RHP poles (Nyquist count)", "0",
+                              float(st.unstable.max()), st.family_stable, st.worst_member, "")
+        else:
+            first = ReportRow("closed_loop_stability", "max Re(closed-loop pole)", f"< {-st.tol:g}" if st.tol else "< 0",
+                              float(st.max_real_part.max()), st.family_stable, st.worst_member, "")
+        out = [first]
         for fc in self.frequency:
             i = fc.worst_member
             band = f"{fc.band[0]:g}..{fc.band[1]:g} rad/s"
@@ -491,6 +512,8 @@ class DesignCheck:
                     j = int(np.argmax(met.peak_extra[k]))
                     out.append(ReportRow(f"{name}_peak_extra_{k + 1}", f"max |extra output {k + 1}| for {name}", None,
                                    float(met.peak_extra[k, j]), None, j, ""))
+        if not st.family_stable:  # no verdict downstream of an unstable loop
+            out = [out[0]] + [dataclasses.replace(r, passed=None, applicable=False) for r in out[1:]]
         return out
 
     @property
@@ -504,7 +527,7 @@ class DesignCheck:
         lines = [head]
         for r in self.rows():
             req = "-" if r.required is None else (f"{r.required:.4g}" if isinstance(r.required, float) else str(r.required))
-            ok = "-" if r.passed is None else ("yes" if r.passed else "NO")
+            ok = "n/a" if not r.applicable else "-" if r.passed is None else ("yes" if r.passed else "NO")
             lines.append((r.name, req, f"{r.achieved:.4g}", ok, str(r.worst_member), r.where))
         widths = [max(len(line[k]) for line in lines) for k in range(len(head))]
         fmt = lambda line: "  ".join(c.ljust(w) for c, w in zip(line, widths)).rstrip()
@@ -515,23 +538,28 @@ class DesignCheck:
 
         ``achieved`` is the worst value over the family; non-finite numbers are written as the
         strings ``"inf"``/``"-inf"`` (JSON has no infinity); ``required`` is ``None`` for
-        informative rows.  ``passed``, ``quantity`` and ``worst_member`` are added for readers.
+        informative rows.  ``passed``, ``quantity``, ``worst_member`` and ``applicable`` are added
+        for readers (``passed`` is None and ``applicable`` False for every verdict downstream of
+        an unstable closed loop).
         """
         out = {}
         for r in self.rows():
             out[r.name] = {"required": jsonable(r.required), "achieved": jsonable(r.achieved),
-                           "passed": r.passed, "quantity": r.quantity, "worst_member": r.worst_member}
+                           "passed": r.passed, "quantity": r.quantity, "worst_member": r.worst_member,
+                           "applicable": r.applicable}
         json.dumps(out, allow_nan=False)  # guard: the mapping must be strict JSON
         return out
 
 
-def _default_time(loops: ClosedLoopFamily, stability: StabilityCheck, spec: StepSpec | None) -> np.ndarray:
+def _default_time(poles: np.ndarray, stability: StabilityCheck, spec: StepSpec | None, delay: float) -> np.ndarray:
+    """3001 points over three settling times of ``spec``, else over ten time constants of the
+    slowest stable closed-loop pole (of the rational loop for a delay family) plus 20 delays."""
     if spec is not None and spec.settling_time:
         end = 3.0 * spec.settling_time
     else:
-        re = -stability.poles.real
+        re = -np.asarray(poles).real
         slow = re[re > 0].min() if np.any(re > 0) else 1.0
-        end = min(10.0 / slow, 1e4)
+        end = min(10.0 / slow + 20.0 * delay, 1e4)
     return np.linspace(0.0, end, 3001)
 
 
@@ -539,14 +567,22 @@ def check_design(plant: Any, controller: Any, prefilter: Any = None, specs: Sequ
                  step_spec: StepSpec | None = None, t: np.ndarray | None = None, step_amplitude: float = 1.0,
                  input_disturbance: float | None = 1.0, output_disturbance: float | None = 1.0,
                  signals: Mapping[str, Any] | None = None, signal_t: np.ndarray | None = None,
-                 omega: np.ndarray | None = None, stability_tol: float = 0.0) -> DesignCheck:
+                 omega: np.ndarray | None = None, stability_tol: float = 0.0,
+                 plant_unstable_poles: int | np.ndarray = 0, plant_origin_poles: int | np.ndarray = 0) -> DesignCheck:
     """Check a finished design on every member of a plant family.
 
     Parameters
     ----------
-    plant : plant family
-        Accepted by :func:`~trilayer.runtime.qft.families.as_state_space_family` (batch axes
-        last; output row 0 is controlled, further rows are extra outputs such as a current).
+    plant : plant family, DelayFamily or callable
+        * accepted by :func:`~trilayer.runtime.qft.families.as_state_space_family` (batch axes
+          last; output row 0 is controlled, further rows are extra outputs such as a current):
+          pole test and exact simulations;
+        * a :class:`~trilayer.runtime.qft.delay.DelayFamily`: Nyquist test per member, exact
+          frequency responses, delay-line simulations
+          (:func:`~trilayer.runtime.qft.simulation.simulate_delay_family`);
+        * a callable ``plant(omega) -> (n_members, n_omega)`` (frequency responses only): Nyquist
+          test per member with ``plant_unstable_poles`` / ``plant_origin_poles``, and the
+          frequency checks; no time simulation (``step`` is None).
     controller, prefilter : control.LTI or zpk-like object
         ``G`` and ``F`` (``F = 1`` when None).
     specs : sequence of ClosedLoopSpec or TrackingSpec
@@ -569,10 +605,15 @@ def check_design(plant: Any, controller: Any, prefilter: Any = None, specs: Sequ
         Frequency grid for the frequency checks (default: per spec, see there).
     stability_tol : float
         Real-part margin of the pole test.
+    plant_unstable_poles, plant_origin_poles : int or array_like of int
+        Callable plants only: open-loop right half-plane and origin poles (one for all members
+        or one per member).
 
     Returns
     -------
     DesignCheck
+        With an unstable member every downstream verdict is "not applicable" (see
+        :meth:`DesignCheck.rows`).
 
     Examples
     --------
@@ -590,26 +631,75 @@ def check_design(plant: Any, controller: Any, prefilter: Any = None, specs: Sequ
     if step_spec is not None and not isinstance(step_spec, StepSpec):
         raise TypeError(f"step_spec: expected a StepSpec or None, got {step_spec!r}")
     spec = step_spec
+    if isinstance(plant, DelayFamily):
+        return _check_delay_design(plant, controller, prefilter, specs, spec, t, step_amplitude,
+                                   input_disturbance, output_disturbance, signals, signal_t, omega)
+    if _is_response_family(plant):  # frequency responses only: Nyquist and the frequency checks
+        stability = closed_loop_stability(plant, controller, plant_unstable_poles=plant_unstable_poles,
+                                          plant_origin_poles=plant_origin_poles)
+        frequency = check_frequency_specs(plant, controller, specs, prefilter, omega=omega)
+        return DesignCheck(stability, frequency, None, spec)
     family = as_state_space_family(plant)
     loops = closed_loop_family(family, controller, prefilter)
     stability = closed_loop_stability(loops, tol=stability_tol)
     frequency = check_frequency_specs(family, controller, specs, prefilter, omega=omega)
-    t = _default_time(loops, stability, spec) if t is None else np.asarray(t, dtype=float)
-    responses: dict[str, FamilyTimeResponse] = {}
-    responses["step"] = simulate_family(loops, t, reference=step_amplitude)
-    # the exact final value from the static gain; members that are not stable have none
+    t = _default_time(loops.poles(), stability, spec, 0.0) if t is None else np.asarray(t, dtype=float)
+    simulate = lambda tt, **kw: simulate_family(loops, tt, **kw)  # noqa: E731
+    return _time_checks(simulate, _final_values(loops, stability.stable), stability, frequency, spec, t,
+                        step_amplitude, input_disturbance, output_disturbance, signals, signal_t)
+
+
+def _is_response_family(plant: Any) -> bool:
+    """A callable ``plant(omega) -> (m, n)`` without a state-space form (not LTI, no arrays)."""
+    if isinstance(plant, (control.LTI, StateSpaceFamily, tuple, list, np.ndarray)):
+        return False
+    if callable(getattr(plant, "to_statespace_arrays", None)):
+        return False
+    return callable(plant)
+
+
+def _final_values(loops: ClosedLoopFamily, stable: np.ndarray) -> np.ndarray:
+    """Closed-loop static gain from the reference per member (inf where not stable)."""
     final = np.full(loops.n_members, np.inf)
-    if np.any(stability.stable):
-        good = np.flatnonzero(stability.stable)
+    if np.any(stable):
+        good = np.flatnonzero(stable)
         sub = ClosedLoopFamily(*(x[..., good] for x in (loops.a, loops.b, loops.c, loops.d)),
                                output_names=loops.output_names)
-        final[good] = sub.dcgain()[0, 0] * step_amplitude
-    step = step_metrics(t, responses["step"].output, final, step_amplitude,
+        final[good] = sub.dcgain()[0, 0]
+    return final
+
+
+def _check_delay_design(plant: DelayFamily, controller: Any, prefilter: Any, specs: Sequence[Any],
+                        spec: StepSpec | None, t: np.ndarray | None, step_amplitude: float,
+                        input_disturbance: float | None, output_disturbance: float | None,
+                        signals: Mapping[str, Any] | None, signal_t: np.ndarray | None,
+                        omega: np.ndarray | None) -> DesignCheck:
+    """:func:`check_design` of a delay family: Nyquist per member, exact frequency responses,
+    delay-line simulations; final values from the rational loop (the delay is 1 at DC)."""
+    stability = closed_loop_stability(plant, controller)
+    frequency = check_frequency_specs(plant, controller, specs, prefilter, omega=omega)
+    rational = closed_loop_family(plant.rational, controller, prefilter)
+    if t is None:
+        t = _default_time(rational.poles(), stability, spec, float(plant.delay.max()))
+    simulate = lambda tt, **kw: simulate_delay_family(plant, controller, tt, prefilter, **kw)  # noqa: E731
+    return _time_checks(simulate, _final_values(rational, stability.stable), stability, frequency, spec,
+                        np.asarray(t, dtype=float), step_amplitude, input_disturbance, output_disturbance,
+                        signals, signal_t)
+
+
+def _time_checks(simulate: Any, final: np.ndarray, stability: StabilityCheck, frequency: tuple, spec: StepSpec | None,
+                 t: np.ndarray, step_amplitude: float, input_disturbance: float | None,
+                 output_disturbance: float | None, signals: Mapping[str, Any] | None,
+                 signal_t: np.ndarray | None) -> DesignCheck:
+    """The step, disturbance and signal simulations of :func:`check_design` and their metrics."""
+    responses: dict[str, FamilyTimeResponse] = {}
+    responses["step"] = simulate(t, reference=step_amplitude)
+    step = step_metrics(t, responses["step"].output, final * step_amplitude, step_amplitude,
                         spec.settling_band if spec else 0.02, control_effort=responses["step"].control)
     disturbances = {}
     for name, amp in (("input_disturbance", input_disturbance), ("output_disturbance", output_disturbance)):
         if amp is not None:
-            res = simulate_family(loops, t, **{name: float(amp)})
+            res = simulate(t, **{name: float(amp)})
             responses[f"{name}_step"] = res
             disturbances[f"{name}_step"] = ResponseMetrics.from_response(f"{name}_step", res)
     signal_results = {}
@@ -618,9 +708,7 @@ def check_design(plant: Any, controller: Any, prefilter: Any = None, specs: Sequ
         for name, sig in signals.items():
             if name in responses:
                 raise ValueError(f"signals: name {name!r} clashes with a built-in test")
-            res = simulate_family(loops, ts, reference=sig)
+            res = simulate(ts, reference=sig)
             responses[name] = res
             signal_results[name] = ResponseMetrics.from_response(name, res)
     return DesignCheck(stability, frequency, step, spec, disturbances, signal_results, responses)
-
-
