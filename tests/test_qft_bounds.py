@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from trilayer.runtime.qft import MAGNITUDE_KINDS, Bound, bound, bounds, tracking_bound
+from trilayer.runtime.qft import specs as qft_specs
 
 PHASES = np.linspace(-360.0, 0.0, 181)
 RNG = np.random.default_rng(42)
@@ -141,9 +142,12 @@ def test_point_template_reproduces_m_circles():
 
 
 def test_between_grid_rule_and_wrap():
+    """The rule for a Bound built from intervals alone (no closed form to evaluate)."""
     template, nominal = example1(5.0)
     grid = np.linspace(-360, -2, 180)
-    b = bound(template, nominal, "stability", 1.3, grid)
+    full = bound(template, nominal, "stability", 1.3, grid)
+    b = Bound(full.spec, full.phases_deg, full.intervals)
+    assert b.exact is None and full.exact is not None
     phase = RNG.uniform(-360, 0, 5000)
     mag = RNG.uniform(-30, 30, 5000)
     k = np.searchsorted(grid, phase)
@@ -159,8 +163,59 @@ def test_between_grid_rule_and_wrap():
     np.testing.assert_array_equal(b.allows(phase + 720, mag), got)
     # a partial grid claims nothing outside it (the wrap-around gap is wider than its steps)
     part = bound(template, nominal, "stability", 1.3, np.array([-200.0, -190.0, -180.0]))
+    part = Bound(part.spec, part.phases_deg, part.intervals)
     assert part.allows(-185.0, -100.0) and part.allows(-180.0, -100.0)
     assert not part.allows(-100.0, -100.0) and not part.allows(-300.0, -100.0)
+
+
+@pytest.mark.parametrize("plant, omega", [(resonance, 9.5), (resonance, 11.0), (example1, 5.0)])
+def test_allows_is_exact_between_grid_phases(plant, omega):
+    """On a coarse 10-degree grid, loop points between grid phases: allowed exactly when the
+    brute force over every template point allows them (also on an intersection and in
+    bounds()), while the old neighbour rule rejects valid points by several dB."""
+    template, nominal = plant(omega)
+    grid = np.linspace(-360.0, 0.0, 37)
+    phase = RNG.uniform(-360, 0, 6000)
+    mag = RNG.uniform(-40, 40, 6000)
+    for spec, weight in (("stability", 1.3), ("output_disturbance", 2.0), ("control_effort", 5.0)):
+        b = bound(template, nominal, spec, weight, grid)
+        f = brute(template, nominal, spec, phase, mag)
+        clear = np.abs(f - weight) > 1e-9 * weight
+        ok = b.allows(phase, mag)
+        np.testing.assert_array_equal(ok[clear], (f <= weight)[clear])
+        assert np.any(ok & (f <= weight)) and np.any(~ok & (f > weight))  # both verdicts exercised
+        dist = b.violation_db(phase, mag)
+        np.testing.assert_array_equal(dist == 0, ok)
+        # the interval ends at an off-grid phase are where the spec is active (to 1e-10 dB)
+        at = np.array([-183.7, -97.3, -271.9])
+        iv = b.intervals_at(at)
+        rows, cols = np.nonzero(np.isfinite(iv[..., 0]) & (iv[..., 0] < iv[..., 1]))
+        for edge in (0, 1):
+            m = iv[rows, cols, edge]
+            fin = np.isfinite(m)
+            if fin.any():
+                f_end = brute(template, nominal, spec, at[rows][fin], m[fin])
+                assert np.max(np.abs(20 * np.log10(f_end / weight))) < 1e-10
+    combined = bounds(template[:, None], np.array([nominal]), [qft_specs.robust_stability(1.3), qft_specs.output_disturbance(2.0)],
+                      np.array([omega]), grid).combined[0]
+    f_t = brute(template, nominal, "stability", phase, mag)
+    f_s = brute(template, nominal, "output_disturbance", phase, mag)
+    clear = (np.abs(f_t - 1.3) > 1e-9) & (np.abs(f_s - 2.0) > 1e-9)
+    np.testing.assert_array_equal(combined.allows(phase, mag)[clear], ((f_t <= 1.3) & (f_s <= 2.0))[clear])
+
+
+def test_old_neighbour_rule_rejected_valid_loops_near_a_resonance():
+    """What exactness buys: the magnitudes (dB per phase) the neighbour rule rejected."""
+    template, nominal = resonance(9.5)
+    grid = np.linspace(-360.0, 0.0, 73)
+    b = bound(template, nominal, "stability", 1.3, grid)
+    rule = Bound(b.spec, b.phases_deg, b.intervals)
+    phase = np.linspace(-360.0, 0.0, 3601)
+    mag = np.linspace(-40.0, 40.0, 801)
+    pp, mm = np.meshgrid(phase, mag, indexing="ij")
+    exact, old = b.allows(pp, mm), rule.allows(pp, mm)
+    lost = np.where(exact & ~old, 1.0, 0.0).sum(axis=1) * (mag[1] - mag[0])  # dB lost per phase
+    assert lost.max() > 5.0  # measured 9.3 dB on a 5-degree grid
 
 
 def test_intersect_and_feasible():

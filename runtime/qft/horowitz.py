@@ -35,13 +35,16 @@ a quadratic with negative leading coefficient, whose forbidden set is again one 
 The same union machinery applies; the cost is O(n_points**2 n_phase), so pass template boundary
 points (tens to a few hundred), not dense clouds.
 
-Phases between grid points (:meth:`Bound.allows`): a magnitude is allowed at a phase between two
-neighbouring grid phases only if it is allowed at BOTH of them; at a grid phase the stored
-(exact) intervals are used. Neighbours are consecutive grid phases, plus the wrap-around pair
-(last, first + 360) when that gap is no wider than the widest gap inside the grid; phases farther
-from the grid are not allowed. Phases are taken modulo 360. This is a rule, not a guarantee: a
-forbidden sliver narrower than the grid step can lie between two allowing grid phases. For an
-exact answer at an arbitrary phase, compute the bound with that phase in ``phases_deg``.
+Phases between grid points (:meth:`Bound.allows`): every bound from :func:`bound` and
+:func:`bounds` (and every intersection of such bounds) carries its closed form
+(:attr:`Bound.exact`), and :meth:`Bound.allows` / :meth:`Bound.violation_db` evaluate it at the
+actual phase of the loop, so they are exact at any phase, also inside forbidden slivers narrower
+than the grid step (a resonance). A :class:`Bound` built from intervals alone has no closed form
+and uses a rule instead: a magnitude is allowed at a phase between two neighbouring grid phases
+only if it is allowed at BOTH of them (conservative except for slivers narrower than the grid
+step); at a grid phase the stored intervals are used. Neighbours are consecutive grid phases,
+plus the wrap-around pair (last, first + 360) when that gap is no wider than the widest gap
+inside the grid; phases farther from the grid are not allowed. Phases are taken modulo 360.
 
 Speed (measured, not a test): 1,000 points x 360 phases x 40 frequencies x 4 specs
 (stability, output and input disturbance, control effort) take about 1.4 s CPU in
@@ -52,7 +55,7 @@ the two-sided stability intervals is the largest part.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -96,12 +99,19 @@ class Bound:
         are dropped.
     omega : float or None
         Frequency in rad/s, when known.
+    exact : callable or None
+        ``exact(phases_deg) -> intervals`` (shape ``(n, k, 2)``, the layout of ``intervals``) at
+        any phases in [-360, 0]: the closed form the bound was computed with. Bounds from
+        :func:`bound` and :func:`bounds` carry it, and intersections keep it when both sides
+        have it; :meth:`allows` and :meth:`violation_db` then are exact at every phase. None:
+        the grid rule of the module docstring.
     """
 
     spec: str
     phases_deg: np.ndarray
     intervals: np.ndarray
     omega: float | None = None
+    exact: Callable[[np.ndarray], np.ndarray] | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         phases = _check_phases(self.phases_deg)
@@ -141,7 +151,52 @@ class Bound:
         -------
         Bound
         """
-        return Bound(self.spec, self.phases_deg, self.intervals, float(omega))
+        return Bound(self.spec, self.phases_deg, self.intervals, float(omega), self.exact)
+
+    def relabel(self, spec: str, omega: float | None = None) -> "Bound":
+        """The same bound under another name (and frequency, when given), keeping :attr:`exact`.
+
+        Parameters
+        ----------
+        spec : str
+            New name.
+        omega : float, optional
+            Frequency in rad/s (default: keep).
+
+        Returns
+        -------
+        Bound
+        """
+        return Bound(spec, self.phases_deg, self.intervals, self.omega if omega is None else float(omega),
+                     self.exact)
+
+    def intervals_at(self, phase_deg: np.ndarray) -> np.ndarray:
+        """Allowed magnitude intervals (dB) at arbitrary phases, from :attr:`exact`.
+
+        Parameters
+        ----------
+        phase_deg : array_like
+            Phases in degrees, any shape and value (taken modulo 360).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``phase_deg.shape + (k, 2)``, the layout of :attr:`intervals`.
+
+        Raises
+        ------
+        ValueError
+            If the bound has no exact evaluator, or a phase is not finite.
+        """
+        if self.exact is None:
+            raise ValueError(f"bound {self.spec!r} has no exact evaluator (built from intervals alone)")
+        p = np.asarray(phase_deg, dtype=float)
+        if not np.all(np.isfinite(p)):
+            raise ValueError("phase_deg must be finite")
+        q = np.where((p >= -360.0) & (p <= 0.0), p, np.mod(p, 360.0) - 360.0)
+        uniq, inverse = np.unique(q.ravel(), return_inverse=True)
+        iv = np.asarray(self.exact(uniq), dtype=float)
+        return iv[inverse.ravel()].reshape(p.shape + iv.shape[1:])
 
     def allows_on_grid(self, mag_db: np.ndarray) -> np.ndarray:
         """Allowed at every grid phase, exactly.
@@ -163,8 +218,10 @@ class Bound:
     def allows(self, phase_deg: np.ndarray, mag_db: np.ndarray) -> np.ndarray:
         """Whether ``L0 = 10**(mag_db/20) exp(j deg2rad(phase_deg))`` satisfies the bound.
 
-        Exact at grid phases; between neighbouring grid phases a magnitude is allowed only if
-        it is allowed at both (see the module docstring).
+        Exact at every phase when the bound carries its closed form (:attr:`exact`, as every
+        bound from :func:`bound` and :func:`bounds` does): the intervals are evaluated at the
+        given phases. Otherwise exact at grid phases, and between neighbouring grid phases a
+        magnitude is allowed only if it is allowed at both (see the module docstring).
 
         Parameters
         ----------
@@ -182,6 +239,9 @@ class Bound:
             raise ValueError("phase_deg must be finite")
         if np.isnan(m).any():
             raise ValueError("mag_db must not be NaN")
+        if self.exact is not None:
+            sel = self.intervals_at(p)
+            return np.any((sel[..., 0] <= m[..., None]) & (m[..., None] <= sel[..., 1]), axis=-1)
         grid, iv = self._extended_grid()
         # into [-360, 0]; phases already there are kept bit-exact so grid phases stay on the grid
         q = np.where((p >= -360.0) & (p <= 0.0), p, np.mod(p, 360.0) - 360.0)
@@ -193,8 +253,9 @@ class Bound:
     def violation_db(self, phase_deg: np.ndarray, mag_db: np.ndarray) -> np.ndarray:
         """Distance in dB from ``mag_db`` to the nearest allowed magnitude (0 where allowed).
 
-        Uses the same phase rule as :meth:`allows`: between two neighbouring grid phases the
-        larger of the two distances; ``inf`` where nothing is allowed (or off the grid). A
+        Uses the same phase rule as :meth:`allows`: exact at the given phase when the bound
+        carries :attr:`exact`; otherwise between two neighbouring grid phases the larger of the
+        two distances. ``inf`` where nothing is allowed (or off the grid). A
         smooth measure for loop-shaping optimisers; ``violation_db == 0`` exactly where
         :meth:`allows` is True.
 
@@ -211,12 +272,22 @@ class Bound:
         p, m = np.broadcast_arrays(np.asarray(phase_deg, dtype=float), np.asarray(mag_db, dtype=float))
         if not np.all(np.isfinite(p)) or not np.all(np.isfinite(m)):
             raise ValueError("phase_deg and mag_db must be finite")
+        if self.exact is not None:
+            return self._distance(self.intervals_at(p), m)
         grid, iv = self._extended_grid()
         q = np.where((p >= -360.0) & (p <= 0.0), p, np.mod(p, 360.0) - 360.0)
         out = np.full(p.shape, np.inf)
         for shift in (0.0, 360.0):
             out = np.minimum(out, self._violation_between(grid, iv, q + shift, m))
         return out
+
+    @staticmethod
+    def _distance(sel: np.ndarray, m: np.ndarray) -> np.ndarray:
+        """dB from ``m`` to the nearest of the intervals ``sel (..., k, 2)`` (inf: none)."""
+        valid = sel[..., 0] < sel[..., 1]
+        with np.errstate(invalid="ignore"):
+            d = np.maximum(np.maximum(sel[..., 0] - m[..., None], m[..., None] - sel[..., 1]), 0.0)
+        return np.min(np.where(valid, d, np.inf), axis=-1)
 
     @staticmethod
     def _violation_between(grid: np.ndarray, iv: np.ndarray, q: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -250,17 +321,13 @@ class Bound:
             raise ValueError("other has a different phase grid; bounds must share phases_deg")
         if self.omega is not None and other.omega is not None and self.omega != other.omega:
             raise ValueError(f"other is at omega={other.omega}, this bound at omega={self.omega}")
-        a, b = self.intervals, other.intervals
-        lo = np.maximum(a[:, :, None, 0], b[:, None, :, 0]).reshape(a.shape[0], -1)
-        hi = np.minimum(a[:, :, None, 1], b[:, None, :, 1]).reshape(a.shape[0], -1)
-        valid = lo < hi
-        lo = np.where(valid, lo, np.inf)
-        order = np.argsort(lo, axis=-1, kind="stable")
-        lo = np.take_along_axis(lo, order, -1)
-        hi = np.take_along_axis(hi, order, -1)
-        valid = np.take_along_axis(valid, order, -1)
         omega = self.omega if self.omega is not None else other.omega
-        return Bound(f"{self.spec} & {other.spec}", self.phases_deg, _compact(lo, hi, valid), omega)
+        exact = None
+        if self.exact is not None and other.exact is not None:
+            first, second = self.exact, other.exact
+            exact = lambda ph: _intersect_intervals(first(ph), second(ph))  # noqa: E731
+        return Bound(f"{self.spec} & {other.spec}", self.phases_deg,
+                     _intersect_intervals(self.intervals, other.intervals), omega, exact)
 
     # -- helpers ------------------------------------------------------------------------
     def _extended_grid(self) -> tuple[np.ndarray, np.ndarray]:
@@ -283,6 +350,19 @@ class Bound:
             return np.any((sel[..., 0] <= m[..., None]) & (m[..., None] <= sel[..., 1]), axis=-1)
 
         return inside & ok(k_lo) & ok(k_hi)
+
+
+def _intersect_intervals(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise intersection of two interval sets ``(n, k, 2)`` and ``(n, l, 2)``."""
+    lo = np.maximum(a[:, :, None, 0], b[:, None, :, 0]).reshape(a.shape[0], -1)
+    hi = np.minimum(a[:, :, None, 1], b[:, None, :, 1]).reshape(a.shape[0], -1)
+    valid = lo < hi
+    lo = np.where(valid, lo, np.inf)
+    order = np.argsort(lo, axis=-1, kind="stable")
+    lo = np.take_along_axis(lo, order, -1)
+    hi = np.take_along_axis(hi, order, -1)
+    valid = np.take_along_axis(valid, order, -1)
+    return _compact(lo, hi, valid)
 
 
 # --------------------------------------------------------------------------------------------
@@ -578,7 +658,14 @@ def bound(
         raise ValueError(f"spec must be one of {MAGNITUDE_KINDS}, got {spec!r}")
     w = _check_positive("weight", weight)
     phases = _check_phases(phases_deg)
-    return Bound(spec, phases, _closed_loop_intervals(_geometry(t, p0), phases, spec, w))
+    geometry = _geometry(t, p0)
+    return Bound(spec, phases, _closed_loop_intervals(geometry, phases, spec, w),
+                 exact=_closed_loop_exact(geometry, spec, w))
+
+
+def _closed_loop_exact(geometry: "_Geometry", spec: str, weight: float) -> Callable[[np.ndarray], np.ndarray]:
+    """The closed form of one closed-loop spec as a function of the phases."""
+    return lambda ph: _closed_loop_intervals(geometry, np.asarray(ph, dtype=float), spec, weight)
 
 
 def tracking_bound(template: np.ndarray, nominal: complex, delta_db: float, phases_deg: np.ndarray) -> Bound:
@@ -779,6 +866,12 @@ def _tracking_on_boundary(t: np.ndarray, p0: complex, delta_db: float, phases: n
     return b
 
 
+def _tracking_exact(track: Callable[..., Bound], t: np.ndarray, p0: complex,
+                    delta: float) -> Callable[[np.ndarray], np.ndarray]:
+    """The tracking computation used for a bound, as a function of (ascending, unique) phases."""
+    return lambda ph: track(t, p0, delta, np.asarray(ph, dtype=float)).intervals
+
+
 def bounds(
     templates: Any,
     nominal: Any,
@@ -853,20 +946,22 @@ def bounds(
             if not bool(s.active(om)):
                 per_spec[j].append(None)
                 continue
-            if s.kind == "tracking" and t.size > tracking_max_points:
-                b = _tracking_on_boundary(t, p0, float(s.delta_db(om)), phases)
-            elif s.kind == "tracking":
-                b = tracking_bound(t, p0, float(s.delta_db(om)), phases)
+            if s.kind == "tracking":
+                delta = float(s.delta_db(om))
+                track = _tracking_on_boundary if t.size > tracking_max_points else tracking_bound
+                b = track(t, p0, delta, phases)
+                exact = _tracking_exact(track, t, p0, delta)
             else:
                 wt = _check_positive(f"weight of {s.label} at omega={om}", s.weight(om))
                 b = Bound(s.kind, phases, _closed_loop_intervals(geometry, phases, s.kind, wt))
-            b = Bound(s.label, phases, b.intervals, float(om))
+                exact = _closed_loop_exact(geometry, s.kind, wt)
+            b = Bound(s.label, phases, b.intervals, float(om), exact)
             per_spec[j].append(b)
             active.append(b)
-        total = Bound("all", phases, everything, float(om))
+        total = Bound("all", phases, everything, float(om), lambda ph: np.tile([[[-np.inf, np.inf]]], (len(ph), 1, 1)))
         for b in active:
             total = total.intersect(b)
-        combined.append(Bound("all", phases, total.intervals, float(om)))
+        combined.append(total.relabel("all", float(om)))
         report.extend(_conflicts(active, total, float(om)))
     return BoundSet(w, phases, labels, tuple(tuple(p) for p in per_spec), tuple(combined), tuple(report))
 
