@@ -22,16 +22,19 @@ A spec is a :class:`~trilayer.runtime.qft.specs.ClosedLoopSpec` or
 :class:`~trilayer.runtime.qft.specs.TrackingSpec` (the same objects the bounds use); its
 ``kind`` is one of :data:`~trilayer.runtime.qft.specs.SPEC_KINDS`:
 
-=====================  =====================================
-kind                   closed-loop magnitude checked
-=====================  =====================================
-``stability``          ``|L/(1+L)| <= W``
-``sensor_noise``       ``|L/(1+L)| <= W``
-``output_disturbance`` ``|1/(1+L)| <= W``
-``input_disturbance``  ``|P/(1+L)| <= W``
-``control_effort``     ``|G/(1+L)| <= W``
-``tracking``           ``B_L <= |F L/(1+L)| <= B_U``
-=====================  =====================================
+============================  =========================================
+kind                          closed-loop magnitude checked
+============================  =========================================
+``stability``                 ``|L/(1+L)| <= W``
+``sensor_noise``              ``|L/(1+L)| <= W``
+``output_disturbance``        ``|1/(1+L)| <= W``
+``input_disturbance``         ``|P/(1+L)| <= W``
+``control_effort``            ``|G/(1+L)| <= W``
+``tracking``                  ``B_L <= |F L/(1+L)| <= B_U``
+``tracking_error``            ``|1 - F L/(1+L)| <= W`` (the real ``F``)
+``reference_control_effort``  ``|F G/(1+L)| <= W`` (the real ``F``)
+``general``                   ``|(A + B L)/(C + D L)| <= W``
+============================  =========================================
 
 Weights and tolerance bounds are linear magnitudes (not dB): a positive float, a vectorised
 callable of ``omega`` (rad/s), or a python-control LTI object whose ``|B(j omega)|`` is used
@@ -55,7 +58,7 @@ from .families import (ClosedLoopFamily, FamilyEvaluator, StateSpaceFamily, as_s
 from .delay import DelayFamily
 from .simulation import (FamilyTimeResponse, ResponseMetrics, StepMetrics, simulate_delay_family, simulate_family,
                          step_metrics)
-from .specs import FORMULA, ClosedLoopSpec, StepSpec, TrackingSpec
+from .specs import FORMULA, ClosedLoopSpec, GeneralSpec, StepSpec, TrackingSpec
 from .stability import StabilityCheck, closed_loop_stability
 from .validation import check_omega, lti_frequency_response, zeros_poles_gain
 
@@ -69,11 +72,27 @@ __all__ = [
 ]
 
 
-def _check_spec(spec: Any, index: int) -> ClosedLoopSpec | TrackingSpec:
-    if not isinstance(spec, (ClosedLoopSpec, TrackingSpec)):
-        raise TypeError(f"specs[{index}]: expected a ClosedLoopSpec or TrackingSpec (qft.robust_stability, "
-                        f"qft.TrackingSpec, ...), got {spec!r}")
+def _check_spec(spec: Any, index: int) -> ClosedLoopSpec | TrackingSpec | GeneralSpec:
+    if not isinstance(spec, (ClosedLoopSpec, TrackingSpec, GeneralSpec)):
+        raise TypeError(f"specs[{index}]: expected a ClosedLoopSpec, TrackingSpec or GeneralSpec "
+                        f"(qft.robust_stability, qft.TrackingSpec, qft.tracking_error, ...), got {spec!r}")
     return spec
+
+
+def _magnitude(view: Any, omega: np.ndarray, p: np.ndarray, g: np.ndarray, f: np.ndarray | None) -> np.ndarray:
+    """The closed-loop magnitude a spec constrains; the general kinds with the real prefilter."""
+    if not isinstance(view, GeneralSpec):
+        return closed_loop_magnitude(view.kind, p, g, f)
+    ff = np.ones(1, complex) if f is None else f
+    loop = g * p
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if view.kind == "tracking_error":
+            mag = np.abs(1.0 - ff * loop / (1.0 + loop))
+        elif view.kind == "reference_control_effort":
+            mag = np.abs(ff * g / (1.0 + loop))
+        else:
+            return view.value(omega, p, loop)
+    return np.where(np.isnan(mag), np.inf, mag)
 
 
 def _tolerances(spec: TrackingSpec, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -257,7 +276,7 @@ def check_frequency_specs(plant: Any, controller: Any, specs: Sequence[Any], pre
           ``(n_members, k)`` to ``(n_members, k)``.
     controller : control.LTI or zpk-like object
         Feedback controller ``G``.
-    specs : sequence of ClosedLoopSpec or TrackingSpec
+    specs : sequence of ClosedLoopSpec, TrackingSpec or GeneralSpec
         The specifications (see the module docstring).
     prefilter : control.LTI or zpk-like object, optional
         Prefilter ``F`` (tracking specs only; default 1).
@@ -306,7 +325,7 @@ def check_frequency_specs(plant: Any, controller: Any, specs: Sequence[Any], pre
     out = []
     for view, w in zip(views, grids):
         at = np.searchsorted(union, w)
-        mag = closed_loop_magnitude(view.kind, p_all[:, at], g_all[at], None if f_all is None else f_all[at])
+        mag = _magnitude(view, w, p_all[:, at], g_all[at], None if f_all is None else f_all[at])
         ratio = _ratio(view, mag, w)
         k = np.argmax(ratio, axis=1)
         rows = np.arange(ratio.shape[0])
@@ -342,7 +361,7 @@ def _refine(view: ClosedLoopSpec | TrackingSpec, source: _PlantSource, controlle
             break
         g = lti_frequency_response(controller, local, "controller")
         f = lti_frequency_response(prefilter, local, "prefilter") if prefilter is not None else None
-        m_loc = closed_loop_magnitude(view.kind, p, g, f)
+        m_loc = _magnitude(view, local, p, g, f)
         r_loc = _ratio(view, m_loc, local)
         j = np.argmax(r_loc, axis=1)
         rows = np.arange(local.shape[0])
@@ -585,7 +604,7 @@ def check_design(plant: Any, controller: Any, prefilter: Any = None, specs: Sequ
           frequency checks; no time simulation (``step`` is None).
     controller, prefilter : control.LTI or zpk-like object
         ``G`` and ``F`` (``F = 1`` when None).
-    specs : sequence of ClosedLoopSpec or TrackingSpec
+    specs : sequence of ClosedLoopSpec, TrackingSpec or GeneralSpec
         Frequency-domain specs (see :func:`check_frequency_specs`).
     step_spec : StepSpec, optional
         Time-domain step requirements; the step reference is simulated in any case.

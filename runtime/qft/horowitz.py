@@ -59,7 +59,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .specs import MAGNITUDE_KINDS, SPEC_KINDS
+from .specs import GENERAL_KINDS, MAGNITUDE_KINDS, SPEC_KINDS
 from .validation import ArgumentTypeError, check_omega, complex_array, nominal_response, real_array, short_repr
 
 __all__ = [
@@ -70,6 +70,7 @@ __all__ = [
     "tracking_bound",
     "enclosure_bound",
     "bounds",
+    "general_intervals",
 ]
 
 _T_FORM = {"stability", "sensor_noise", "control_effort"}  # |L/(1+L)|-type; the rest |1/(1+L)|-type
@@ -623,7 +624,8 @@ def _geometry(template: np.ndarray, nominal: complex) -> _Geometry:
 # public entry points
 # --------------------------------------------------------------------------------------------
 def bound(
-    template: np.ndarray, nominal: complex, spec: str, weight: float, phases_deg: np.ndarray
+    template: np.ndarray, nominal: complex, spec: str, weight: float, phases_deg: np.ndarray,
+    disk_radius: float = 0.0,
 ) -> Bound:
     """Bound of a closed-loop magnitude specification at one frequency.
 
@@ -641,6 +643,10 @@ def bound(
         The bound W > 0 at this frequency (linear magnitude).
     phases_deg : array_like
         Strictly ascending phases of the nominal open loop, degrees within [-360, 0].
+    disk_radius : float
+        Unstructured multiplicative uncertainty on every template point: the plants
+        ``P_i (1 + delta)``, ``|delta| <= disk_radius < 1``, all satisfy the bound (exact: the
+        image of the disk against the spec's region in the L plane, one quadratic per point).
 
     Returns
     -------
@@ -658,13 +664,17 @@ def bound(
         raise ValueError(f"spec must be one of {MAGNITUDE_KINDS}, got {spec!r}")
     w = _check_positive("weight", weight)
     phases = _check_phases(phases_deg)
+    rho = _check_radius(disk_radius)
     geometry = _geometry(t, p0)
-    return Bound(spec, phases, _closed_loop_intervals(geometry, phases, spec, w),
-                 exact=_closed_loop_exact(geometry, spec, w))
+    exact = _closed_loop_exact(geometry, spec, w, rho)
+    return Bound(spec, phases, exact(phases), exact=exact)
 
 
-def _closed_loop_exact(geometry: "_Geometry", spec: str, weight: float) -> Callable[[np.ndarray], np.ndarray]:
+def _closed_loop_exact(geometry: "_Geometry", spec: str, weight: float,
+                       rho: float = 0.0) -> Callable[[np.ndarray], np.ndarray]:
     """The closed form of one closed-loop spec as a function of the phases."""
+    if rho > 0:
+        return lambda ph: _disk_intervals(geometry, np.asarray(ph, dtype=float), spec, weight, rho)
     return lambda ph: _closed_loop_intervals(geometry, np.asarray(ph, dtype=float), spec, weight)
 
 
@@ -866,6 +876,23 @@ def _tracking_on_boundary(t: np.ndarray, p0: complex, delta_db: float, phases: n
     return b
 
 
+def _general_exact(t: np.ndarray, p0: complex, coeffs: tuple, weight: float,
+                   rho: float) -> Callable[[np.ndarray], np.ndarray]:
+    return lambda ph: general_intervals(t, p0, coeffs, weight, ph, rho)
+
+
+def _radii(value: Any, omega: np.ndarray) -> np.ndarray:
+    """Disk radius per frequency from None, a constant, an array (n_omega,) or a callable."""
+    if value is None:
+        return np.zeros(omega.size)
+    raw = value(omega) if callable(value) else value
+    r = np.broadcast_to(real_array("disk_radius", raw), omega.shape) if np.ndim(raw) <= 1 else np.asarray(raw)
+    if r.shape != omega.shape or not np.all((r >= 0) & (r < 1)):
+        raise ValueError(f"disk_radius must be in [0, 1), a constant or one per frequency {omega.shape}, "
+                         f"got {short_repr(value)}")
+    return np.asarray(r, dtype=float)
+
+
 def _tracking_exact(track: Callable[..., Bound], t: np.ndarray, p0: complex,
                     delta: float) -> Callable[[np.ndarray], np.ndarray]:
     """The tracking computation used for a bound, as a function of (ascending, unique) phases."""
@@ -879,6 +906,7 @@ def bounds(
     omega: np.ndarray,
     phases_deg: np.ndarray,
     tracking_max_points: int = 200,
+    disk_radius: Any = None,
 ) -> BoundSet:
     """Bounds of all specifications at all frequencies, their intersections, and conflicts.
 
@@ -907,6 +935,13 @@ def bounds(
         out of the polygon between boundary samples. Relative phases are wrapped to
         (-180, 180] for this; a template whose relative phases span 180 degrees or more falls
         back to every pair (exact, O(n_points**2)).
+    disk_radius : float, array_like, callable or None
+        Unstructured multiplicative uncertainty around every template point, ``P_i (1 +
+        delta)`` with ``|delta| <= rho(omega) < 1``: a constant, one radius per frequency
+        ``(n_omega,)`` or a callable of omega. Default: the template's own ``disk_radius``
+        attribute if it has one, else none. The closed-loop and general bounds account for it
+        exactly (see :func:`bound`, :func:`general_intervals`); tracking bounds do not support
+        it (ValueError): add points on each disk's boundary to the template instead.
 
     Returns
     -------
@@ -934,6 +969,7 @@ def bounds(
         if getattr(s, "kind", None) not in SPEC_KINDS:
             raise ValueError(f"specs must be spec objects with a known kind, got {s!r}")
     labels = tuple(s.label for s in specs)
+    radii = _radii(getattr(templates, "disk_radius", None) if disk_radius is None else disk_radius, w)
     per_spec: list[list[Bound | None]] = [[] for _ in specs]
     combined: list[Bound] = []
     report: list[Infeasibility] = []
@@ -946,15 +982,23 @@ def bounds(
             if not bool(s.active(om)):
                 per_spec[j].append(None)
                 continue
-            if s.kind == "tracking":
+            if s.kind == "tracking" and radii[k] > 0:
+                raise ValueError(f"specs: tracking bounds with disk uncertainty (disk_radius={radii[k]:g} at "
+                                 f"omega={om:g}) are not supported; sample the disk boundaries into the template")
+            if s.kind in GENERAL_KINDS:
+                wt = _check_positive(f"weight of {s.label} at omega={om}", s.weight(om))
+                coeffs = s.coefficients(om, t)
+                exact = _general_exact(t, p0, coeffs, wt, float(radii[k]))
+                b = Bound(s.kind, phases, exact(phases))
+            elif s.kind == "tracking":
                 delta = float(s.delta_db(om))
                 track = _tracking_on_boundary if t.size > tracking_max_points else tracking_bound
                 b = track(t, p0, delta, phases)
                 exact = _tracking_exact(track, t, p0, delta)
             else:
                 wt = _check_positive(f"weight of {s.label} at omega={om}", s.weight(om))
-                b = Bound(s.kind, phases, _closed_loop_intervals(geometry, phases, s.kind, wt))
-                exact = _closed_loop_exact(geometry, s.kind, wt)
+                exact = _closed_loop_exact(geometry, s.kind, wt, float(radii[k]))
+                b = Bound(s.kind, phases, exact(phases))
             b = Bound(s.label, phases, b.intervals, float(om), exact)
             per_spec[j].append(b)
             active.append(b)
@@ -982,3 +1026,191 @@ def _conflicts(active: list[Bound], total: Bound, omega: float) -> list[Infeasib
     if pairs:
         return pairs
     return [Infeasibility(omega, tuple(b.spec for b in active), "each pair overlaps but all together allow nothing")]
+
+
+# --------------------------------------------------------------------------------------------
+# the general form |(A + B L)/(C + D L)| <= W, and disk (multiplicative) uncertainty
+# --------------------------------------------------------------------------------------------
+def _quadratic_forbidden(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Forbidden set ``{m > 0 : a m**2 + b m + c > 0}`` as two open intervals in log10 m,
+    ``(lo1, hi1)`` and ``(lo2, hi2)`` (empty: ``(inf, inf)``). Roots by the cancellation-free
+    pair ``q / a``, ``c / q``; ``a == 0`` is the linear case."""
+    inf = np.full(np.broadcast(a, b, c).shape, np.inf)
+    lo1, hi1, lo2, hi2 = inf.copy(), inf.copy(), inf.copy(), inf.copy()
+    disc = b * b - 4.0 * a * c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        q = -0.5 * (b + np.where(b >= 0, sq, -sq))
+        ra, rb = q / a, np.where(q != 0, c / q, 0.0)
+        r1, r2 = np.minimum(ra, rb), np.maximum(ra, rb)
+        lin = np.where(b != 0, -c / b, np.nan)
+    lg1 = _lg(np.maximum(r1, 0.0))
+    lg2 = _lg(np.maximum(r2, 0.0))
+    every = np.full(inf.shape, -np.inf)
+    # a > 0: forbidden outside [r1, r2] (everything when disc <= 0)
+    pos = a > 0
+    all_pos = pos & ((disc <= 0) | (r2 <= 0))
+    two = pos & (disc > 0) & (r2 > 0)
+    lo1 = np.where(all_pos, every, lo1)
+    hi1 = np.where(all_pos, np.inf, hi1)
+    lo1 = np.where(two & (r1 > 0), -np.inf, lo1)
+    hi1 = np.where(two & (r1 > 0), lg1, hi1)
+    lo2 = np.where(two, lg2, lo2)
+    hi2 = np.where(two, np.inf, hi2)
+    # a < 0: forbidden inside (r1, r2)
+    neg = (a < 0) & (disc > 0) & (r2 > 0)
+    lo1 = np.where(neg, lg1, lo1)  # log10(0) = -inf when r1 <= 0
+    hi1 = np.where(neg, lg2, hi1)
+    # a == 0: b m + c > 0
+    zero = a == 0
+    lg_lin = _lg(np.where(lin > 0, lin, 1.0))
+    up = zero & (b > 0)
+    lo1 = np.where(up, np.where(lin > 0, lg_lin, -np.inf), lo1)
+    hi1 = np.where(up, np.inf, hi1)
+    down = zero & (b < 0) & (lin > 0)
+    lo1 = np.where(down, -np.inf, lo1)
+    hi1 = np.where(down, lg_lin, hi1)
+    flat = zero & (b == 0) & (c > 0)
+    lo1 = np.where(flat, -np.inf, lo1)
+    hi1 = np.where(flat, np.inf, hi1)
+    return lo1, hi1, lo2, hi2
+
+
+def _region(coeffs: tuple[np.ndarray, ...], w: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``|A + B L| <= w |C + D L|`` as ``alpha |L|**2 + 2 Re(beta L) + gamma <= 0``."""
+    a, b, c, d = coeffs
+    w2 = w * w
+    alpha = np.abs(b) ** 2 - w2 * np.abs(d) ** 2
+    beta = np.conj(a) * b - w2 * np.conj(c) * d
+    gamma = np.abs(a) ** 2 - w2 * np.abs(c) ** 2
+    return alpha, beta, gamma
+
+
+def _general_forbidden(u: np.ndarray, region: tuple[np.ndarray, ...], rho: float) -> list[tuple[np.ndarray, ...]]:
+    """Forbidden log10 m of ``L = m u (1 + delta)``, ``|delta| <= rho``, leaving the region
+    ``alpha |L|**2 + 2 Re(beta L) + gamma <= 0`` for some delta (exact, disk against disk)."""
+    alpha, beta, gamma = region
+    au, ru = np.abs(u), np.real
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c0 = np.where(alpha != 0, -np.conj(beta) / alpha, 0.0)  # centre of the boundary circle
+        r2 = np.where(alpha != 0, (np.abs(beta) ** 2 - alpha * gamma) / (alpha * alpha), 0.0)
+    r0 = np.sqrt(np.maximum(r2, 0.0))
+    re_uc = ru(u * np.conj(c0))
+    k = (1.0 - rho * rho) * au * au
+    k0 = np.abs(c0) ** 2 - r2
+    # alpha > 0, the allowed region is a disk: |m u - c0| + m rho |u| <= r0
+    qa_p, qb_p = k, 2.0 * (r0 * rho * au - re_uc)
+    # alpha < 0, the exterior of a disk: |m u - c0| >= r0 + m rho |u|  (forbidden where < )
+    qa_n, qb_n = -k, 2.0 * (re_uc + r0 * rho * au)
+    # alpha == 0, a half-plane: 2 m (Re(beta u) + |beta| rho |u|) + gamma <= 0
+    qb_0 = 2.0 * (ru(beta * u) + np.abs(beta) * rho * au)
+    pos, neg = alpha > 0, alpha < 0
+    a = np.where(pos, qa_p, np.where(neg, qa_n, 0.0))
+    b = np.where(pos, qb_p, np.where(neg, qb_n, qb_0))
+    c = np.where(pos, k0, np.where(neg, -k0, gamma))
+    empty = pos & (r2 < 0)  # nothing allowed
+    free = neg & (r2 < 0)  # everything allowed
+    a = np.where(empty, 0.0, np.where(free, 0.0, a))
+    b = np.where(empty | free, 0.0, b)
+    c = np.where(empty, 1.0, np.where(free, -1.0, c))
+    out = [_quadratic_forbidden(a, b, c)]
+    if rho > 0:  # the disk's radius must fit: m rho |u| <= r0
+        with np.errstate(divide="ignore"):
+            cut = np.where(pos & ~empty, _lg(r0 / (rho * au)), np.inf)
+        inf = np.full(cut.shape, np.inf)
+        out.append((cut, inf, inf, inf))
+    return out
+
+
+def _disk_forbidden(kind: str, u: np.ndarray, abs_p: np.ndarray, w: float, rho: float) -> list[tuple[np.ndarray, ...]]:
+    """Forbidden log10 m of the five closed-loop kinds with a multiplicative disk ``rho`` on
+    every template point (exact): ``P = P_i (1 + delta)``, ``L = m u (1 + delta)``."""
+    one, zero = np.ones(1, complex), np.zeros(1, complex)
+    if kind in ("stability", "sensor_noise"):
+        return _general_forbidden(u, _region((zero, one, one, one), w), rho)
+    if kind == "output_disturbance":
+        return _general_forbidden(u, _region((one, zero, one, one), w), rho)
+    au = np.abs(u)
+    if kind == "control_effort":
+        # G = m u / P_i is not perturbed: |1 + m u| - m rho |u| >= m |u| / (|P_i| W)
+        kappa = rho + 1.0 / (abs_p * w)
+        return [_quadratic_forbidden(au * au * (kappa * kappa - 1.0), -2.0 * np.real(u), -np.ones(u.shape))]
+    # input disturbance: |1/(1 + delta) + m u| >= |P_i| / W; 1/(1 + delta) fills the disk
+    # centred 1/(1 - rho^2) with radius rho/(1 - rho^2)
+    c1, r1 = 1.0 / (1.0 - rho * rho), rho / (1.0 - rho * rho)
+    need = abs_p / w + r1
+    return [_quadratic_forbidden(-au * au, -2.0 * c1 * np.real(u), need * need - c1 * c1)]
+
+
+def _forbidden_to_allowed(pieces: list[tuple[np.ndarray, ...]]) -> np.ndarray:
+    """Allowed intervals (dB) from lists of forbidden log10 intervals ``(rows, n)`` each."""
+    lo = np.concatenate([p[k] for p in pieces for k in (0, 2)], axis=1)
+    hi = np.concatenate([p[k] for p in pieces for k in (1, 3)], axis=1)
+    keep = np.any(lo < np.inf, axis=0)  # drop the columns that are empty at every phase
+    return 20.0 * _allowed_from_forbidden(lo[:, keep], hi[:, keep])
+
+
+def _phase_blocks(phases: np.ndarray, n_points: int, rows_fn: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    rows = max(1, _BLOCK // max(1, n_points))
+    pieces = [rows_fn(np.exp(1j * np.deg2rad(phases[start:start + rows]))[:, None])
+              for start in range(0, phases.size, rows)]
+    return _stack_rows(pieces)
+
+
+def general_intervals(template: np.ndarray, nominal: complex, coefficients: Sequence[Any], weight: float,
+                      phases_deg: np.ndarray, disk_radius: float = 0.0) -> np.ndarray:
+    """Allowed nominal-loop magnitudes of ``|(A + B L)/(C + D L)| <= W`` (the toolbox's genbnds form).
+
+    ``L = L0 P_i / P0`` is the loop of template point ``i``; with a disk, ``L = L0 P_i (1 +
+    delta) / P0`` for every ``|delta| <= disk_radius``. Per point and phase the condition is
+    ``alpha |L|**2 + 2 Re(beta L) + gamma <= 0`` (a disk, a disk's exterior or a half-plane in
+    the L plane), and the image of the uncertainty disk lies in it exactly when a quadratic in
+    ``m = |L0|`` (and, for a disk region, a linear cut) holds: exact, closed form.
+
+    Parameters
+    ----------
+    template : array_like
+        Complex plant values at one frequency, (n_points,).
+    nominal : complex
+        Nominal plant value.
+    coefficients : sequence of 4 array_like
+        ``A, B, C, D`` at this frequency, complex scalars or one per point (n_points,). They
+        must not depend on the perturbation ``delta`` when ``disk_radius > 0``.
+    weight : float
+        ``W > 0``.
+    phases_deg : array_like
+        Phases of the nominal loop, degrees within [-360, 0] (any order).
+    disk_radius : float
+        Multiplicative disk radius in [0, 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        Intervals ``(n_phase, k, 2)`` in dB (layout of :attr:`Bound.intervals`).
+    """
+    t, p0 = _check_template(template, nominal)
+    w = _check_positive("weight", weight)
+    rho = _check_radius(disk_radius)
+    if len(coefficients) != 4:
+        raise ValueError(f"coefficients must be (A, B, C, D), got {len(coefficients)} entries")
+    coeffs = tuple(np.broadcast_to(complex_array(name, x), t.shape) for name, x in zip("ABCD", coefficients))
+    for name, x in zip("ABCD", coeffs):
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"coefficient {name} is not finite")
+    region = _region(coeffs, w)
+    q = t / p0
+    phases = np.asarray(phases_deg, dtype=float)
+    return _phase_blocks(phases, t.size, lambda e: _forbidden_to_allowed(_general_forbidden(e * q, region, rho)))
+
+
+def _check_radius(disk_radius: Any) -> float:
+    rho = float(np.asarray(disk_radius, dtype=float)) if not isinstance(disk_radius, (str, bytes)) else np.nan
+    if not (0.0 <= rho < 1.0):
+        raise ValueError(f"disk_radius must lie in [0, 1) (a multiplicative disk), got {short_repr(disk_radius)}")
+    return rho
+
+
+def _disk_intervals(geometry: "_Geometry", phases: np.ndarray, kind: str, weight: float, rho: float) -> np.ndarray:
+    q = 10.0 ** geometry.ratio_lg * (geometry.cos_theta + 1j * geometry.sin_theta)
+    return _phase_blocks(phases, q.size, lambda e: _forbidden_to_allowed(
+        _disk_forbidden(kind, e * q, geometry.abs_p, weight, rho)))
