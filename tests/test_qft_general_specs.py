@@ -174,3 +174,23 @@ def test_checks_of_the_general_kinds_use_the_real_prefilter():
     assert rows["tracking_error"].passed == bool(np.abs(1 - f * loop / (1 + loop))[:, keep].max() <= 0.5)
     with pytest.raises(ValueError, match="kind"):
         qft.GeneralSpec("nonsense", 1.0)
+
+
+def test_template_with_disk_carries_its_radius_into_bounds():
+    def plant(p, w):
+        return p["k"][:, None] / (1j * w[None, :] * (1j * w[None, :] + p["a"][:, None]))
+
+    omega = np.array([0.5, 2.0])
+    tpl = qft.grid_template(plant, {"k": (1.0, 10.0), "a": (0.5, 2.0)}, {"k": 4, "a": 3}, omega,
+                            spacing={"k": "log", "a": "linear"})
+    disk = tpl.with_disk(lambda w: 0.1 + 0.05 * w)
+    np.testing.assert_allclose(disk.disk_radius, [0.125, 0.2])
+    specs = [qft.robust_stability(1.3), qft.output_disturbance(0.5, (0.0, 1.0))]
+    a = bounds(disk, tpl.nominal, specs, omega, GRID)
+    b = bounds(tpl, tpl.nominal, specs, omega, GRID, disk_radius=[0.125, 0.2])
+    for x, y in zip(a.combined, b.combined):
+        np.testing.assert_array_equal(x.intervals, y.intervals)
+    plain = bounds(tpl, tpl.nominal, specs, omega, GRID)
+    assert any(not np.array_equal(x.intervals, y.intervals) for x, y in zip(a.combined, plain.combined))
+    with pytest.raises(ValueError, match="disk_radius"):
+        tpl.with_disk(1.5)

@@ -79,6 +79,11 @@ class Template:
         docstring, shape (n_points, n_omega).
     params : dict of str to numpy.ndarray, optional
         Parameter values of each point (arrays of length n_points), when known.
+    disk_radius : numpy.ndarray, optional
+        Unstructured multiplicative uncertainty per frequency, shape (n_omega,), in [0, 1):
+        every point stands for the plants ``P (1 + delta)``, ``|delta| <= disk_radius``.
+        :func:`~trilayer.runtime.qft.horowitz.bounds` accounts for it exactly
+        (:meth:`with_disk`).
     """
 
     omega: np.ndarray
@@ -86,6 +91,7 @@ class Template:
     nominal: np.ndarray
     relative_phase_deg: np.ndarray
     params: Mapping[str, np.ndarray] | None = None
+    disk_radius: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         w = np.atleast_1d(real_array("Template.omega", self.omega, "rad/s"))
@@ -108,6 +114,27 @@ class Template:
             arr = arr.copy()
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        if self.disk_radius is not None:
+            rho = np.array(np.broadcast_to(real_array("Template.disk_radius", self.disk_radius), w.shape))
+            if not np.all((rho >= 0) & (rho < 1)):
+                raise ValueError(f"disk_radius must lie in [0, 1) at every frequency, got {short_repr(self.disk_radius)}")
+            rho.setflags(write=False)
+            object.__setattr__(self, "disk_radius", rho)
+
+    def with_disk(self, radius: Any) -> "Template":
+        """The same points with unstructured multiplicative uncertainty of ``radius`` around each.
+
+        Parameters
+        ----------
+        radius : float, array_like or callable
+            A constant, one radius per frequency (n_omega,), or a callable of omega, in [0, 1).
+
+        Returns
+        -------
+        Template
+        """
+        rho = radius(self.omega) if callable(radius) else radius
+        return Template(self.omega, self.points, self.nominal, self.relative_phase_deg, self.params, rho)
 
     @property
     def n_points(self) -> int:
