@@ -398,3 +398,21 @@ def test_tracking_bound_of_a_wide_template_falls_back_to_every_pair():
                       tracking_max_points=10)
     full = qft.tracking_bound(template, 1.0 + 0j, float(spec.delta_db(1.0)), phases)
     np.testing.assert_array_equal(bset.combined[0].intervals, full.intervals)
+
+
+def test_margin_db_is_signed_and_consistent_with_allows():
+    template, nominal = resonance(9.5)
+    grid = np.linspace(-360.0, 0.0, 37)
+    b = bound(template, nominal, "stability", 1.3, grid)
+    phase, mag = RNG.uniform(-360, 0, 5000), RNG.uniform(-40, 40, 5000)
+    m = b.margin_db(phase, mag)
+    ok = b.allows(phase, mag)
+    assert np.all(ok[m > 0]) and not np.any(ok[m < 0])
+    np.testing.assert_allclose(np.where(m < 0, -m, 0.0), b.violation_db(phase, mag))
+    # moving by less than the margin keeps the verdict (exact at the loop's own phase)
+    for sign in (-1.0, 1.0):
+        moved = mag + sign * 0.99 * np.abs(m)
+        assert np.array_equal(b.allows(phase, moved)[np.isfinite(m)], ok[np.isfinite(m)])
+    rule = Bound(b.spec, b.phases_deg, b.intervals)  # the grid rule: never claims more than allows
+    mr = rule.margin_db(phase, mag)
+    assert np.all(rule.allows(phase, mag)[mr > 0]) and not np.any(rule.allows(phase, mag)[mr < 0])

@@ -282,6 +282,50 @@ class Bound:
             out = np.minimum(out, self._violation_between(grid, iv, q + shift, m))
         return out
 
+    def margin_db(self, phase_deg: np.ndarray, mag_db: np.ndarray) -> np.ndarray:
+        """Signed margin in dB: > 0 inside an allowed interval (distance to its nearer end),
+        < 0 outside (minus the distance to the nearest allowed interval); ``margin_db > 0``
+        implies :meth:`allows`, and ``margin_db < 0`` implies not. Exact at any phase when the
+        bound carries :attr:`exact` (otherwise: the smaller margin of the two neighbouring grid
+        phases, the grid rule of :meth:`allows`).
+
+        Parameters
+        ----------
+        phase_deg, mag_db : array_like
+            Broadcast together (phases in degrees, any value; magnitudes in dB, finite).
+
+        Returns
+        -------
+        numpy.ndarray
+            Float of the broadcast shape (``-inf`` where nothing is allowed).
+        """
+        p, m = np.broadcast_arrays(np.asarray(phase_deg, dtype=float), np.asarray(mag_db, dtype=float))
+        if not np.all(np.isfinite(p)) or not np.all(np.isfinite(m)):
+            raise ValueError("phase_deg and mag_db must be finite")
+        if self.exact is not None:
+            return self._signed(self.intervals_at(p), m)
+        grid, iv = self._extended_grid()
+        q = np.where((p >= -360.0) & (p <= 0.0), p, np.mod(p, 360.0) - 360.0)
+        out = np.full(p.shape, -np.inf)
+        for shift in (0.0, 360.0):
+            qs = q + shift
+            inside = (qs >= grid[0]) & (qs <= grid[-1])
+            k_hi = np.clip(np.searchsorted(grid, qs, side="left"), 0, grid.size - 1)
+            k_lo = np.where(grid[k_hi] == qs, k_hi, np.maximum(k_hi - 1, 0))
+            both = np.minimum(self._signed(iv[k_lo], m), self._signed(iv[k_hi], m))
+            out = np.where(inside, np.maximum(out, both), out)
+        return out
+
+    @staticmethod
+    def _signed(sel: np.ndarray, m: np.ndarray) -> np.ndarray:
+        """Signed distance of ``m`` to the intervals ``sel (..., k, 2)``: > 0 inside."""
+        valid = sel[..., 0] < sel[..., 1]
+        with np.errstate(invalid="ignore"):
+            inner = np.minimum(m[..., None] - sel[..., 0], sel[..., 1] - m[..., None])
+        inner = np.where(valid, inner, -np.inf)
+        best = np.max(inner, axis=-1)
+        return np.where(best > 0, best, -Bound._distance(sel, m))
+
     @staticmethod
     def _distance(sel: np.ndarray, m: np.ndarray) -> np.ndarray:
         """dB from ``m`` to the nearest of the intervals ``sel (..., k, 2)`` (inf: none)."""
