@@ -241,6 +241,7 @@ def test_unstable_loop_makes_every_downstream_verdict_not_applicable():
     np.testing.assert_array_equal(result.stability.stable, [True, True, False])
     rows = result.rows()
     assert rows[0].name == "closed_loop_stability" and rows[0].passed is False
+    assert result.stability.not_applicable.startswith("not applicable") and "[2]" in rows[0].where
     assert all(r.passed is None and not r.applicable for r in rows[1:])
     assert not result.passed
     table = result.summary().splitlines()

@@ -533,6 +533,7 @@ class DesignCheck:
                                    float(met.peak_extra[k, j]), None, j, ""))
         if not st.family_stable:  # no verdict downstream of an unstable loop
             out = [out[0]] + [dataclasses.replace(r, passed=None, applicable=False) for r in out[1:]]
+            out[0] = dataclasses.replace(out[0], where=st.not_applicable)
         return out
 
     @property

@@ -554,7 +554,7 @@ def closed_loop_magnitude(kind: str, plant_response: np.ndarray, controller_resp
     Parameters
     ----------
     kind : str
-        One of :data:`SPEC_KINDS`.
+        One of :data:`SPEC_KINDS` but ``"general"`` (see :meth:`GeneralSpec.value`).
     plant_response, controller_response, prefilter_response : array_like
         ``P``, ``G`` and ``F`` at the same frequencies (broadcast); ``F`` defaults to 1.
 
@@ -570,6 +570,8 @@ def closed_loop_magnitude(kind: str, plant_response: np.ndarray, controller_resp
     """
     if kind not in SPEC_KINDS:
         raise ValueError(f"kind: expected one of {SPEC_KINDS}, got {kind!r}")
+    if kind == "general":
+        raise ValueError("kind: 'general' has spec-specific coefficients; use GeneralSpec.value(omega, plant, loop)")
     p = complex_array("plant_response", plant_response)
     g = complex_array("controller_response", controller_response)
     f = np.ones(1, complex) if prefilter_response is None else complex_array("prefilter_response", prefilter_response)
@@ -586,7 +588,8 @@ def closed_loop_magnitude(kind: str, plant_response: np.ndarray, controller_resp
         sens = 1.0 / (1.0 + loop)
         value = {"stability": loop * sens, "sensor_noise": loop * sens, "output_disturbance": sens,
                  "input_disturbance": p * sens, "control_effort": g * sens,
-                 "tracking": f * loop * sens}[kind]
+                 "tracking": f * loop * sens, "tracking_error": 1.0 - f * loop * sens,
+                 "reference_control_effort": f * g * sens}[kind]
     mag = np.abs(value)
     return np.where(np.isnan(mag), np.inf, mag)  # 1 + L == 0 exactly
 

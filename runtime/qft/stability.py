@@ -83,6 +83,17 @@ class StabilityCheck:
         """True when every member is stable."""
         return bool(np.all(self.stable))
 
+    @property
+    def not_applicable(self) -> str | None:
+        """None when every member is stable; else why downstream verdicts (frequency specs,
+        time responses, a prefilter) do not apply, naming the unstable members."""
+        if self.family_stable:
+            return None
+        bad = np.flatnonzero(~np.asarray(self.stable))
+        more = f" and {bad.size - 10} more" if bad.size > 10 else ""
+        return (f"not applicable: the closed loop is unstable for {bad.size} of {self.stable.size} members "
+                f"({bad[:10].tolist()}{more}; {self.method})")
+
 
 def closed_loop_stability(plant: Any, controller: Any = None, prefilter: Any = None, *, tol: float = 1e-9,
                           plant_unstable_poles: int = 0, plant_origin_poles: int = 0,
