@@ -291,7 +291,9 @@ def _nyquist_family(
             raise ValueError(f"plant(omega) must return (n_members, {w.size}), got shape {values.shape}")
         if not np.all(np.isfinite(values)):
             raise ValueError("plant: frequency response is not finite on the Nyquist grid")
-        return 1.0 + lti_frequency_response(controller, w, "controller")[None, :] * values
+        g = controller.at_omega(w) if isinstance(controller, Controller) else \
+            lti_frequency_response(controller, w, "controller")
+        return 1.0 + g[None, :] * values
 
     w = np.geomspace(w_lo, w_hi, 2000)
     f = one_plus_loop(w)
