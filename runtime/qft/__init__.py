@@ -9,7 +9,7 @@ module              concept
 ``validation``      argument checks, weight magnitudes, nominal-plant values
 ``interval``        interval transfer functions (exact value sets)
 ``templates``       templates: value sets of a plant family at chosen frequencies
-``specs``           the one spec model (closed-loop, tracking, step) and tolerance models
+``specs``           the one spec model (closed-loop, tracking, general, step) and tolerance models
 ``horowitz``        Horowitz bounds on the nominal open loop (:func:`bounds`, :func:`bound`)
 ``elements``        controller elements (gain, poles, zeros, lead-lag, notch, ...)
 ``controller``      the factored :class:`Controller` (a python-control citizen)
