@@ -483,8 +483,9 @@ class DesignCheck:
             first = ReportRow("closed_loop_stability", "closed-loop RHP poles (Nyquist count)", "0",
                               float(st.unstable.max()), st.family_stable, st.worst_member, "")
         else:
-            first = ReportRow("closed_loop_stability", "max Re(closed-loop pole)", f"< {-st.tol:g}" if st.tol else "< 0",
-                              float(st.max_real_part.max()), st.family_stable, st.worst_member, "")
+            first = ReportRow("closed_loop_stability", "max Re(closed-loop pole)",
+                              f"< {-st.tol:g}" if st.tol else "< 0", float(st.max_real_part.max()),
+                              st.family_stable, st.worst_member, "")
         out = [first]
         for fc in self.frequency:
             i = fc.worst_member

@@ -117,7 +117,8 @@ class Template:
         if self.disk_radius is not None:
             rho = np.array(np.broadcast_to(real_array("Template.disk_radius", self.disk_radius), w.shape))
             if not np.all((rho >= 0) & (rho < 1)):
-                raise ValueError(f"disk_radius must lie in [0, 1) at every frequency, got {short_repr(self.disk_radius)}")
+                raise ValueError(f"disk_radius must lie in [0, 1) at every frequency, got "
+                                 f"{short_repr(self.disk_radius)}")
             rho.setflags(write=False)
             object.__setattr__(self, "disk_radius", rho)
 
