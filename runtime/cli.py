@@ -1,4 +1,4 @@
-"""The ``trilayer`` command line: ``derive``, ``reproduce`` and ``bench``.
+"""The ``trilayer`` command line: ``derive``, ``reproduce``, ``bench`` and ``shape``.
 
 Only this module is imported to parse the command line: every sub-command's module (sympy for
 ``derive``, the model and QFT for ``reproduce`` and ``bench``) is imported when that command runs,
@@ -47,6 +47,12 @@ def _bench(args: argparse.Namespace) -> int:
     from trilayer.runtime import bench
 
     return bench.main(args)
+
+
+def _shape(args: argparse.Namespace) -> int:
+    from trilayer.runtime.paper import shaping
+
+    return shaping.main(args)
 
 
 def _add_derive(commands: argparse._SubParsersAction) -> None:
@@ -99,6 +105,30 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=_bench)
 
 
+def _add_shape(commands: argparse._SubParsersAction) -> None:
+    parser = commands.add_parser("shape", help="write the interactive QFT loop-shaping page (one HTML file)",
+                                 description="Write one self-contained HTML page (no server, no network) "
+                                             "to shape the controller in the browser: Nichols chart with "
+                                             "the QFT bounds, draggable poles, zeros and gain, bound "
+                                             "violations and closed-loop envelopes; export as JSON "
+                                             "(Controller.from_json) or a python-control expression.")
+    parser.add_argument("source", nargs="?", default="actuator", metavar="DESIGN.json|PROBLEM",
+                        help="a design.json of trilayer reproduce, a controller JSON exported by the "
+                             "page, or a problem name: actuator (alias paper; the paper's problem "
+                             "from its Eq. (40)/(41) design; default)")
+    parser.add_argument("--out", default="shaping.html", metavar="FILE",
+                        help="HTML file to write, whole or not at all (default ./shaping.html)")
+    parser.add_argument("--params", default=None, metavar="FILE",
+                        help="TOML parameter file of the model (default: the paper's Tables 1 and 3)")
+    parser.add_argument("--members", type=_positive_int, default=40, metavar="N",
+                        help="random family members besides the box vertices in the closed-loop "
+                             "envelopes (default 40)")
+    parser.add_argument("--points", type=_positive_int, default=400, metavar="N",
+                        help="log-spaced frequencies of the loop and envelopes, 1e-3..2e5 rad/s, "
+                             "plus the design frequencies (default 400)")
+    parser.set_defaults(handler=_shape)
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -125,6 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_derive(commands)
     _add_reproduce(commands)
     _add_bench(commands)
+    _add_shape(commands)
     return parser
 
 

@@ -15,11 +15,14 @@ product or sum with a number or another ``Controller`` stays a ``Controller`` wh
 from __future__ import annotations
 
 import dataclasses
+import json
+from collections.abc import Mapping
 from typing import Any
 
 import control
 import numpy as np
 
+from . import elements as _elements
 from .elements import (ComplexPole, ComplexZero, Differentiator, Element, Gain, Integrator, RealPole,
                        RealZero)
 from .realisation import well_scaled_realisation
@@ -53,6 +56,22 @@ def _roots_to_elements(roots: np.ndarray, *, zero: bool, tol: float = 1e-9) -> l
         zeta = float(-r.real / wn)
         out.append(ComplexZero(wn, zeta) if zero else ComplexPole(wn, zeta))
     return out
+
+
+def _element_from_mapping(index: int, item: Any) -> Element:
+    """One element of :meth:`Controller.from_json` from ``{"type": name, <fields>}``."""
+    if not isinstance(item, Mapping) or "type" not in item:
+        raise ValueError(f"elements[{index}] must be a mapping with a 'type', got {short_repr(item)}")
+    kind = getattr(_elements, str(item["type"]), None)
+    if kind is None or kind is Element or str(item["type"]) not in _elements.__all__:
+        raise ValueError(f"elements[{index}]['type'] must name an element class of "
+                         f"{[n for n in _elements.__all__ if n != 'Element']}, got {item['type']!r}")
+    fields = {f.name for f in dataclasses.fields(kind)}
+    params = {k: v for k, v in item.items() if k != "type"}
+    if set(params) != fields:
+        raise ValueError(f"elements[{index}] ({item['type']}) must have the fields {sorted(fields)}, "
+                         f"got {sorted(params)}")
+    return kind(**params)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -371,6 +390,72 @@ class Controller:
         if not (np.all(np.isfinite(n)) and np.all(np.isfinite(d))):
             raise ValueError("num and den must be finite")
         return cls.from_zpk(np.roots(n), np.roots(d), n[0] / d[0])
+
+    # ---- JSON ----------------------------------------------------------------------------
+    def to_json(self) -> str:
+        """The controller as JSON text that :meth:`from_json` loads back exactly.
+
+        ``{"format": "trilayer.qft.Controller", "elements": [{"type": "Gain", "k": ...},
+        {"type": "RealPole", "omega": ...}, ...], "zeros": [[re, im], ...], "poles": [...],
+        "gain": k}``: the elements with their parameters (the exact form), then the zeros,
+        poles and ``control.zpk`` gain (the ``design.json`` form, for other tools).
+
+        Returns
+        -------
+        str
+        """
+        doc = {"format": "trilayer.qft.Controller",
+               "elements": [{"type": type(e).__name__, **dataclasses.asdict(e)} for e in self.elements],
+               "zeros": [[float(z.real), float(z.imag)] for z in self.zeros],
+               "poles": [[float(p.real), float(p.imag)] for p in self.poles],
+               "gain": self.gain}
+        return json.dumps(doc, allow_nan=False)
+
+    @classmethod
+    def from_json(cls, document: Any) -> "Controller":
+        """Controller from :meth:`to_json` text, or from a ``design.json`` controller mapping.
+
+        Parameters
+        ----------
+        document : str, bytes or mapping
+            JSON text or its parsed mapping. With an ``"elements"`` list (each
+            ``{"type": <element class name>, <its parameters>}``) the elements are rebuilt
+            exactly; otherwise ``"zeros"`` and ``"poles"`` (``[re, im]`` pairs) and ``"gain"``
+            (``control.zpk`` convention, as ``design.json`` stores them) go to :meth:`from_zpk`.
+
+        Returns
+        -------
+        Controller
+
+        Raises
+        ------
+        ValueError
+            If the text is not JSON or an element or field is unknown or invalid.
+        TypeError
+            If ``document`` is not text or a mapping.
+        """
+        if isinstance(document, (str, bytes, bytearray)):
+            try:
+                document = json.loads(document)
+            except ValueError as error:
+                raise ValueError(f"document: not JSON ({error})") from None
+        if not isinstance(document, Mapping):
+            raise TypeError(f"document must be JSON text or a mapping, got {type(document).__name__}")
+        if "elements" in document:
+            items = document["elements"]
+            if not isinstance(items, list):
+                raise ValueError(f"document['elements'] must be a list, got {short_repr(items)}")
+            return cls(tuple(_element_from_mapping(i, item) for i, item in enumerate(items)))
+        missing = [k for k in ("zeros", "poles", "gain") if k not in document]
+        if missing:
+            raise ValueError(f"document must hold 'elements' or 'zeros', 'poles' and 'gain'; missing {missing}")
+        roots = {}
+        for key in ("zeros", "poles"):
+            arr = np.asarray(document[key], dtype=float) if len(document[key]) else np.zeros((0, 2))
+            if arr.ndim != 2 or arr.shape[1] != 2:
+                raise ValueError(f"document[{key!r}] must be a list of [re, im] pairs, got {short_repr(document[key])}")
+            roots[key] = arr[:, 0] + 1j * arr[:, 1]
+        return cls.from_zpk(roots["zeros"], roots["poles"], document["gain"])
 
     def __repr__(self) -> str:
         return ("Controller((" + ", ".join(repr(e) for e in self.elements) + ("," if len(self.elements) == 1 else "")
