@@ -127,6 +127,7 @@
   // phases the larger of the two distances; the grid is extended by the wrap-around pair when that gap
   // is no wider than the widest gap inside it.
   function violationDb(b, phase, mag) {
+    if (!(Number.isFinite(phase) && Number.isFinite(mag))) return Infinity;  // |L0| = 0 or inf: no allowed point
     const n = PH.length, nint = b.nint;
     let grid = Array.from(PH), rows = [];
     for (let k = 0; k < n; k++) rows.push(k);
@@ -352,11 +353,18 @@
       g.addEventListener("keydown", onKey);
       g.addEventListener("focus", function () { select(i, false); });
     });
+    // the gain handle is drawn last, on top of any handle at the same place (Tab order stays element order)
+    const gain = gHandles.querySelector('[data-type="Gain"]');
+    if (gain) gHandles.appendChild(gain);
   }
   function placeHandles() {
     elements.forEach(function (e, i) {
       const g = document.getElementById("handle-" + i);
-      const p = loopAt(handleOmega(e));
+      let p = loopAt(handleOmega(e));
+      // on a pole of G (e.g. an undamped pair at its own frequency) the loop is infinite: place the handle beside it
+      if (!(Number.isFinite(p[0]) && Number.isFinite(p[1]))) p = loopAt(handleOmega(e) * 1.001);
+      if (!Number.isFinite(p[0])) p[0] = -180;
+      if (Number.isNaN(p[1])) p[1] = Y1;
       const y = Math.max(M.t, Math.min(SH - M.b, py(p[1])));
       g.setAttribute("transform", "translate(" + px(p[0]).toFixed(2) + "," + y.toFixed(2) + ")");
       g.classList.toggle("selected", i === selected);
@@ -480,7 +488,7 @@
         input.type = "number"; input.className = "param"; input.step = "any"; input.value = String(e[f]);
         input.id = "param-" + i + "-" + f;
         input.addEventListener("change", function () {
-          const v = Number(input.value), why = valid(e, f, v);
+          const v = input.value.trim() === "" ? NaN : Number(input.value), why = valid(e, f, v);
           if (why) { say(e.type + "." + f + " must be " + why + ", got " + input.value); input.value = String(elements[i][f]); return; }
           elements[i] = Object.assign(clone(elements[i]), { [f]: v });
           update(); say("");
