@@ -218,15 +218,23 @@ def test_shape_help_imports_nothing_heavy():
                                             ('{"controller": {"zeros": [], "poles": [], "gain": 1}}',
                                              "not a design.json"),
                                             ('{"elements": [{"type": "Nope"}]}', "Nope")])
-def test_shape_refuses_bad_sources_in_one_line(tmp_path, content, match):
+def test_shape_refuses_bad_sources_in_one_line(tmp_path, capsys, content, match):
+    from trilayer.runtime import cli
+
     source = tmp_path / "in.json"
     if content is not None:
         source.write_text(content)
-    proc = _cli("shape", str(source), "--out", str(tmp_path / "out.html"))
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and match in lines[0], proc.stderr
+    assert cli.main(["shape", str(source), "--out", str(tmp_path / "out.html")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("trilayer shape: error: ") and match in lines[0], lines
     assert not (tmp_path / "out.html").exists()
+
+
+def test_shape_refuses_an_unwritable_target_before_any_work(tmp_path, capsys):
+    from trilayer.runtime import cli
+
+    assert cli.main(["shape", "actuator", "--out", str(tmp_path / "missing" / "out.html")]) == 2
+    assert "trilayer shape: error: " in capsys.readouterr().err
 
 
 # ---- the browser --------------------------------------------------------------------------------------------------
