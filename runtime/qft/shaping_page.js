@@ -353,7 +353,7 @@
       g.addEventListener("keydown", onKey);
       g.addEventListener("focus", function () { select(i, false); });
     });
-    // the gain handle is drawn last, on top of any handle at the same place (Tab order stays element order)
+    // the gain handle is drawn last, on top of any handle at the same place (and so comes last in the Tab order)
     const gain = gHandles.querySelector('[data-type="Gain"]');
     if (gain) gHandles.appendChild(gain);
   }
