@@ -115,7 +115,8 @@ def _add_shape(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("source", nargs="?", default="actuator", metavar="DESIGN.json|PROBLEM",
                         help="a design.json of trilayer reproduce, a controller JSON exported by the "
                              "page, or a problem name: actuator (alias paper; the paper's problem "
-                             "from its Eq. (40)/(41) design; default)")
+                             "from its Eq. (40)/(41) design; default) or a QFT gallery problem "
+                             "(horowitz_sidi, toolbox_ex1, ...: see trilayer.runtime.qft.gallery)")
     parser.add_argument("--out", default="shaping.html", metavar="FILE",
                         help="HTML file to write, whole or not at all (default ./shaping.html)")
     parser.add_argument("--params", default=None, metavar="FILE",

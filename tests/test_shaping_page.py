@@ -467,3 +467,21 @@ def test_cli_actuator_page_from_a_design_json(browser, tmp_path):
     assert rel_err(values, page_ctrl.at_omega(w) * p0) < 1e-9
     assert rel_err(values, G.at_omega(w) * p0) < 1e-8  # design.json's zpk form of Eq. (40)
     assert browser.save_screenshot(str(out / "shaping.png"))
+
+
+def test_cli_gallery_problem_page(browser, tmp_path, capsys):
+    """``trilayer shape toolbox_ex1``: a QFT gallery problem (where the gallery is installed) from
+    its published controller; the page's loop is that controller times the nominal plant."""
+    gallery = pytest.importorskip("trilayer.runtime.qft.gallery")
+    from trilayer.runtime import cli
+
+    assert cli.main(["shape", "toolbox_ex1", "--out", str(tmp_path / "shaping.html"), "--members", "10"]) == 0
+    prob = gallery.problem("toolbox_ex1")
+    _open(browser, tmp_path / "shaping.html")
+    loop = browser.execute_script("return trilayerShaping.loopAtDesign()")
+    w = np.array(loop["omega"])
+    assert np.array_equal(w, prob.omega)
+    p0 = np.asarray(prob.nominal_plant()(1j * w)).ravel()
+    assert rel_err(np.array(loop["re"]) + 1j * np.array(loop["im"]), prob.published.at_omega(w) * p0) < 1e-9
+    assert Controller.from_json(browser.execute_script("return trilayerShaping.controllerJSON()")) == \
+        sp.editable_controller(prob.published)

@@ -3,7 +3,9 @@
 Sources: a ``design.json`` written by ``trilayer reproduce`` (its controller ``G`` and prefilter
 ``F``, on the problem it records: tip-mass range, disturbance band, ``alpha``), a controller JSON
 exported by the page (``Controller.to_json`` form) to continue shaping, or a problem name:
-``actuator`` (alias ``paper``), the paper's problem starting from its Eq. (40)/(41) design.
+``actuator`` (alias ``paper``), the paper's problem starting from its Eq. (40)/(41) design, or a
+problem of the QFT gallery (``trilayer.runtime.qft.gallery``, where installed:
+:func:`write_gallery_page`).
 The bounds are those of the automatic design (:func:`~trilayer.runtime.paper.designs.design_bounds`
 at :data:`~trilayer.runtime.paper.designs.DESIGN_OMEGA`); the envelopes are over the box
 vertices plus ``--members`` random members. The page itself is
@@ -17,6 +19,7 @@ import json
 import math
 import pathlib
 import sys
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -24,10 +27,12 @@ import numpy as np
 from trilayer.runtime import atomic
 from trilayer.runtime.model import params as _params
 from trilayer.runtime.paper import control_problem, designs
+from trilayer.runtime import qft
 from trilayer.runtime.qft import Controller
 from trilayer.runtime.qft.shaping_page import write_shaping_page
 
-__all__ = ["PROBLEMS", "ShapeError", "load_source", "grid", "write_actuator_page", "main"]
+__all__ = ["PROBLEMS", "ShapeError", "load_source", "grid", "gallery_names", "write_gallery_page",
+           "write_actuator_page", "main"]
 
 #: Problem names ``trilayer shape`` accepts instead of a file.
 PROBLEMS = ("actuator", "paper")
@@ -82,7 +87,8 @@ def load_source(source: str, p: _params.Parameters | None = None, n_random: int 
         return control_problem.problem(p, n_random=n_random), paper.controller, paper.prefilter
     path = pathlib.Path(source)
     if not path.is_file():
-        raise ShapeError(f"{source!r} is neither a problem name ({', '.join(PROBLEMS)}) nor a file")
+        names = ", ".join((*PROBLEMS, *gallery_names()))
+        raise ShapeError(f"{source!r} is neither a problem name ({names}) nor a file")
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError) as error:
@@ -114,6 +120,72 @@ def _problem_of(doc: dict[str, Any], p: _params.Parameters | None, n_random: int
         raise ShapeError(f"{source} was written with alpha = {alpha:g} m^3/C, the parameters give "
                          f"{prob.alpha:g}: pass the run's parameter file with --params")
     return prob
+
+
+def _gallery() -> Any:
+    """The QFT gallery module (``trilayer.runtime.qft.gallery``), or None where it is not installed."""
+    try:
+        from trilayer.runtime.qft import gallery
+    except ImportError:
+        return None
+    return gallery
+
+
+def gallery_names() -> tuple[str, ...]:
+    """Names of the gallery problems ``trilayer shape`` accepts (empty without the gallery).
+
+    Returns
+    -------
+    tuple of str
+    """
+    gallery = _gallery()
+    return tuple(sorted(gallery.PROBLEMS)) if gallery is not None else ()
+
+
+def write_gallery_page(out: str | pathlib.Path, name: str, *, n_random: int = 40, points: int = 400,
+                       progress: Callable[[str], None] | None = None) -> pathlib.Path:
+    """Write the shaping page of a QFT gallery problem (``trilayer.runtime.qft.gallery``).
+
+    The bounds are those :func:`gallery.design` starts from (5 template points per parameter,
+    2 deg phase grid); the initial controller is the problem's published one where it has one,
+    else the package's automatic design (``gallery.design``); the envelopes are over the box
+    vertices, ``n_random`` random members and the nominal.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        HTML file to write.
+    name : str
+        A gallery problem name (:func:`gallery_names`).
+    n_random : int
+        Random members in the envelopes.
+    points : int
+        Log-spaced grid points, a decade beyond the design frequencies on each side.
+    progress : callable(str), optional
+        Receives one line before the automatic design.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    gallery = _gallery()
+    if gallery is None or name not in gallery.PROBLEMS:
+        raise ShapeError(f"{name!r} is not a gallery problem (known: {', '.join(gallery_names()) or 'none'})")
+    prob = gallery.problem(name)
+    wd = np.asarray(prob.omega, float)
+    nominal = prob.nominal_plant()
+    templates = prob.response(gallery.members(prob, n_random=0, n_grid=5), wd)
+    bset = qft.bounds(templates, nominal, prob.specs, wd, np.arange(-360.0, 1e-9, 2.0))
+    if prob.published is not None:
+        controller, origin = prob.published, "published controller"
+    else:
+        if progress is not None:
+            progress(f"{name}: no published controller; starting from the automatic design (gallery.design)")
+        controller, origin = gallery.design(prob).result.controller, "automatic design"
+    w = np.unique(np.concatenate([np.geomspace(wd.min() / 10.0, wd.max() * 10.0, int(points)), wd]))
+    family = prob.response(gallery.members(prob, n_random=n_random), w)
+    return write_shaping_page(out, family, w, bset, controller, nominal=nominal, specs=prob.specs,
+                              title=f"QFT loop shaping: {prob.title} (from the {origin})")
 
 
 def write_actuator_page(out: str | pathlib.Path, prob: control_problem.ControlProblem, controller: Controller,
@@ -168,9 +240,13 @@ def main(args: argparse.Namespace) -> int:
     """
     try:
         atomic.check_file_target(args.out)
-        p = None if args.params is None else _load_params(args.params)
-        prob, G, F = load_source(args.source, p, args.members)
-        path = write_actuator_page(args.out, prob, G, F, points=args.points)
+        if args.source in gallery_names():
+            path = write_gallery_page(args.out, args.source, n_random=args.members, points=args.points,
+                                      progress=lambda line: print(line, flush=True))
+        else:
+            p = None if args.params is None else _load_params(args.params)
+            prob, G, F = load_source(args.source, p, args.members)
+            path = write_actuator_page(args.out, prob, G, F, points=args.points)
     except (ShapeError, atomic.TargetError, OSError) as error:
         print(f"{_PROG}: error: {' '.join(str(error).split())}", file=sys.stderr, flush=True)
         return 2

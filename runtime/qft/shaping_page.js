@@ -257,6 +257,7 @@
   function drawBounds() {
     gBounds.textContent = "";
     let order = 0;
+    const placed = [];
     for (const k of Array.from(shown).sort(function (a, b) { return a - b; })) {
       const col = colour(k);
       let best = null;
@@ -276,7 +277,11 @@
       }
       if (best) {
         const x = px(best[0]), anchor = x > SW - M.r - 40 ? "end" : "start";
-        text(gBounds, x + (anchor === "end" ? -2 : 2), py(best[1]) - 3, fmt(BOUNDS[k].omega, 3), { fill: col, "font-weight": 600, "text-anchor": anchor });
+        let y = py(best[1]) - 3;
+        // move a label down past the labels already placed that it would overlap (about 36 x 11 px each)
+        for (let tries = 0; tries < 6 && placed.some(function (b) { return Math.abs(b[0] - x) < 36 && Math.abs(b[1] - y) < 11; }); tries++) y += 11;
+        placed.push([x, y]);
+        text(gBounds, x + (anchor === "end" ? -2 : 2), y, fmt(BOUNDS[k].omega, 3), { fill: col, "font-weight": 600, "text-anchor": anchor });
       }
     }
   }
