@@ -29,6 +29,7 @@ from trilayer.runtime import qft
 from trilayer.runtime.qft import (ComplexPole, ComplexZero, Controller, Differentiator, Gain, Integrator, LeadLag,
                                   Notch, RealPole, RealZero, SecondOrder)
 from trilayer.runtime.qft import shaping_page as sp
+from trilayer.runtime.paper.shaping import write_shaping_page
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -80,6 +81,7 @@ ALL_ELEMENTS = Controller((Gain(-2.5), Integrator(2), Differentiator(1), RealZer
 
 
 def test_controller_json_round_trip_is_exact():
+    assert Controller.from_json(Controller((Integrator(np.int64(2)),)).to_json()) == Controller((Integrator(2),))
     text = ALL_ELEMENTS.to_json()
     back = Controller.from_json(text)
     assert back == ALL_ELEMENTS
@@ -111,6 +113,9 @@ def test_controller_from_design_json_zpk_form():
     ({"elements": "Gain"}, ValueError, "list"),
     ({"zeros": [], "poles": []}, ValueError, "gain"),
     ({"zeros": [1.0], "poles": [], "gain": 1.0}, ValueError, r"\[re, im\]"),
+    ({"zeros": "ab", "poles": [], "gain": 1.0}, ValueError, r"\[re, im\]"),
+    ({"zeros": [], "poles": 3.0, "gain": 1.0}, ValueError, r"poles"),
+    ({"zeros": [], "poles": [], "gain": 0.0}, ValueError, r"gain"),
 ])
 def test_controller_from_json_rejects_bad_documents(document, error, match):
     with pytest.raises(error, match=match):
@@ -160,7 +165,7 @@ def test_bound_curves_of_a_known_bound():
 
 # ---- page data and file -------------------------------------------------------------------------------------------
 def test_page_is_self_contained_and_written_whole(bset, tmp_path):
-    path = sp.write_shaping_page(tmp_path / "page.html", plants(GRID), GRID, bset, CONTROLLER, nominal=nominal,
+    path = write_shaping_page(tmp_path / "page.html", plants(GRID), GRID, bset, CONTROLLER, nominal=nominal,
                                  specs=SPECS, prefilter=PREFILTER)
     text = path.read_text(encoding="utf-8")
     assert not re.search(r"<script[^>]+src=|<link\b|@import|url\(\s*['\"]?https?:", text)
@@ -185,14 +190,14 @@ def test_page_data_rejects_bad_input(bset, change, error, match):
     args = {"plants": plants(GRID), "omega": GRID, "bounds": bset, "controller": CONTROLLER, "nominal": nominal,
             "specs": SPECS, "prefilter": PREFILTER, **change}
     with pytest.raises(error, match=match):
-        sp.page_data(args.pop("plants"), args.pop("omega"), args.pop("bounds"), args.pop("controller"), **args)
+        sp.shaping_page_data(args.pop("plants"), args.pop("omega"), args.pop("bounds"), args.pop("controller"), **args)
 
 
 def test_plants_with_nan_are_refused(bset):
     p = plants(GRID)
     p[2, 7] = np.nan
     with pytest.raises(ValueError, match="NaN"):
-        sp.page_data(p, GRID, bset, CONTROLLER, nominal=nominal)
+        sp.shaping_page_data(p, GRID, bset, CONTROLLER, nominal=nominal)
 
 
 # ---- CLI -----------------------------------------------------------------------------------------------------------
@@ -266,7 +271,7 @@ def browser():
 @pytest.fixture(scope="module")
 def page(bset, tmp_path_factory):
     folder = tmp_path_factory.mktemp("shaping")
-    return sp.write_shaping_page(folder / "shaping.html", plants(GRID), GRID, bset, CONTROLLER, nominal=nominal,
+    return write_shaping_page(folder / "shaping.html", plants(GRID), GRID, bset, CONTROLLER, nominal=nominal,
                                  specs=SPECS, prefilter=PREFILTER, plant_unit="m/V", controller_unit="V/m")
 
 
@@ -334,7 +339,7 @@ def test_dragging_a_real_pole_moves_its_frequency_and_the_loop(browser, page, bs
     _drag(browser, i, 60, 0)
     ctrl, loop = _state(browser)
     # the drag rule: one decade per PX_PER_DECADE pixels to the right
-    expected = before.replace(i, RealPole(before.elements[i].omega * 10 ** (60 / sp.PX_PER_DECADE)))
+    expected = before.replace(i, RealPole(before.elements[i].omega * 10 ** (60 / sp.SHAPING_PX_PER_DECADE)))
     assert ctrl.elements[i].omega == pytest.approx(expected.elements[i].omega, rel=1e-12)
     assert rel_err(loop, design_loop(expected)) < 1e-9
     assert rel_err(loop, design_loop(before)) > 1e-3  # the drag did change the loop
@@ -348,8 +353,8 @@ def test_dragging_a_complex_pair_up_adds_damping(browser, page, bset):
     _drag(browser, i, -30, -40)
     ctrl, loop = _state(browser)
     e = ctrl.elements[i]
-    assert e.omega_n == pytest.approx(before.omega_n * 10 ** (-30 / sp.PX_PER_DECADE), rel=1e-12)
-    assert e.zeta == pytest.approx(before.zeta * 10 ** (40 / sp.PX_PER_DECADE), rel=1e-12)
+    assert e.omega_n == pytest.approx(before.omega_n * 10 ** (-30 / sp.SHAPING_PX_PER_DECADE), rel=1e-12)
+    assert e.zeta == pytest.approx(before.zeta * 10 ** (40 / sp.SHAPING_PX_PER_DECADE), rel=1e-12)
     _check_against_python(browser, bset, ctrl, loop)
 
 
@@ -386,7 +391,7 @@ def test_keyboard_moves_changes_gain_deletes_and_adds(browser, page, bset):
     handle.send_keys(Keys.ARROW_RIGHT, Keys.ARROW_RIGHT)  # 5 px each
     handle.send_keys("+")  # +1 dB
     ctrl, loop = _state(browser)
-    assert ctrl.elements[i].omega == pytest.approx(start.elements[i].omega * 10 ** (10 / sp.PX_PER_DECADE), rel=1e-12)
+    assert ctrl.elements[i].omega == pytest.approx(start.elements[i].omega * 10 ** (10 / sp.SHAPING_PX_PER_DECADE), rel=1e-12)
     assert ctrl.elements[0].k == pytest.approx(start.elements[0].k * 10 ** (1 / 20), rel=1e-12)
     _check_against_python(browser, bset, ctrl, loop)
     n = len(ctrl.elements)

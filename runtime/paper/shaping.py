@@ -9,7 +9,8 @@ problem of the QFT gallery (``trilayer.runtime.qft.gallery``, where installed:
 The bounds are those of the automatic design (:func:`~trilayer.runtime.paper.designs.design_bounds`
 at :data:`~trilayer.runtime.paper.designs.DESIGN_OMEGA`); the envelopes are over the box
 vertices plus ``--members`` random members. The page itself is
-:func:`trilayer.runtime.qft.shaping_page.write_shaping_page`.
+:func:`trilayer.runtime.qft.shaping_page.shaping_page_html`, written by :func:`write_shaping_page`
+(any plant family).
 """
 
 from __future__ import annotations
@@ -29,10 +30,9 @@ from trilayer.runtime.model import params as _params
 from trilayer.runtime.paper import control_problem, designs
 from trilayer.runtime import qft
 from trilayer.runtime.qft import Controller
-from trilayer.runtime.qft.shaping_page import write_shaping_page
 
-__all__ = ["PROBLEMS", "ShapeError", "load_source", "grid", "gallery_names", "write_gallery_page",
-           "write_actuator_page", "main"]
+__all__ = ["PROBLEMS", "ShapeError", "write_shaping_page", "load_source", "grid", "gallery_names",
+           "write_gallery_page", "write_actuator_page", "main"]
 
 #: Problem names ``trilayer shape`` accepts instead of a file.
 PROBLEMS = ("actuator", "paper")
@@ -41,6 +41,39 @@ _PROG = "trilayer shape"
 
 class ShapeError(ValueError):
     """A source ``trilayer shape`` cannot use (one line: what and why)."""
+
+
+def write_shaping_page(path: str | pathlib.Path, plants: Any, omega: Any, bounds: qft.BoundSet,
+                       controller: Controller, **options: Any) -> pathlib.Path:
+    """Write the shaping page of any plant family to ``path``, whole or not at all.
+
+    The page is :func:`trilayer.runtime.qft.shaping_page.shaping_page_html` (this function
+    adds the atomic write of :mod:`trilayer.runtime.atomic`).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The HTML file (its folder must exist); checked before the page is built.
+    plants : array_like
+        Complex plant responses of the members on ``omega``, shape (n_members, n_omega).
+    omega : array_like
+        Frequency grid (rad/s, ascending, > 0) of the loop and the envelopes.
+    bounds : BoundSet
+        The QFT bounds at the design frequencies.
+    controller : Controller
+        The initial controller.
+    **options
+        ``nominal`` (required), ``specs``, ``prefilter``, ``title``, ``plant_unit``,
+        ``controller_unit`` of :func:`~trilayer.runtime.qft.shaping_page.shaping_page_html`.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    target = atomic.check_file_target(path)
+    atomic.write_text(target, qft.shaping_page_html(plants, omega, bounds, controller, **options))
+    return target
 
 
 def grid(points: int = 400) -> np.ndarray:

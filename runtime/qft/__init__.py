@@ -22,6 +22,7 @@ module              concept
 ``simulation``      batched time simulation and step metrics
 ``checks``          dense checks of a finished design (:func:`check_design`)
 ``plots``           Nichols charts and family plots
+``shaping_page``    the interactive loop-shaping page (HTML text; ``trilayer shape``)
 ==================  =====================================================================
 
 Flow: templates -> specs -> bounds -> shape_loop (iterate_loop_shaping) -> design_prefilter ->
@@ -44,11 +45,12 @@ from .prefilter import *  # noqa: F401,F403
 from .simulation import *  # noqa: F401,F403
 from .checks import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
+from .shaping_page import *  # noqa: F401,F403
 from . import (checks, controller, elements, families, horowitz, interval, iteration, loopshape, plots, prefilter,
-               realisation, simulation, specs, stability, templates, validation)
+               realisation, shaping_page, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
 MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, stability,
-           loopshape, iteration, prefilter, simulation, checks, plots)
+           loopshape, iteration, prefilter, simulation, checks, plots, shaping_page)
 
 __all__ = [name for module in MODULES for name in module.__all__]

@@ -58,6 +58,11 @@ def _roots_to_elements(roots: np.ndarray, *, zero: bool, tol: float = 1e-9) -> l
     return out
 
 
+def _plain(value: Any) -> Any:
+    """A JSON number for an element parameter (numpy scalars become int or float)."""
+    return int(value) if isinstance(value, (int, np.integer)) else float(value)
+
+
 def _element_from_mapping(index: int, item: Any) -> Element:
     """One element of :meth:`Controller.from_json` from ``{"type": name, <fields>}``."""
     if not isinstance(item, Mapping) or "type" not in item:
@@ -405,7 +410,9 @@ class Controller:
         str
         """
         doc = {"format": "trilayer.qft.Controller",
-               "elements": [{"type": type(e).__name__, **dataclasses.asdict(e)} for e in self.elements],
+               "elements": [{"type": type(e).__name__,
+                             **{f.name: _plain(getattr(e, f.name)) for f in dataclasses.fields(e)}}
+                            for e in self.elements],
                "zeros": [[float(z.real), float(z.imag)] for z in self.zeros],
                "poles": [[float(p.real), float(p.imag)] for p in self.poles],
                "gain": self.gain}
@@ -451,7 +458,12 @@ class Controller:
             raise ValueError(f"document must hold 'elements' or 'zeros', 'poles' and 'gain'; missing {missing}")
         roots = {}
         for key in ("zeros", "poles"):
-            arr = np.asarray(document[key], dtype=float) if len(document[key]) else np.zeros((0, 2))
+            try:
+                arr = np.asarray(document[key], dtype=float)
+            except (TypeError, ValueError):
+                arr = np.zeros((0,))[None]  # not numbers: refused below
+            if arr.size == 0 and arr.ndim == 1:
+                arr = arr.reshape(0, 2)  # [] : no roots
             if arr.ndim != 2 or arr.shape[1] != 2:
                 raise ValueError(f"document[{key!r}] must be a list of [re, im] pairs, got {short_repr(document[key])}")
             roots[key] = arr[:, 0] + 1j * arr[:, 1]

@@ -414,10 +414,10 @@
     drag = null;
     refreshTable();
   }
-  svg.addEventListener("pointermove", onMove);
+  // pointer events reach the window (they bubble from the captured SVG): one listener each
   window.addEventListener("pointermove", onMove);
   window.addEventListener("pointerup", endDrag);
-  svg.addEventListener("pointerup", endDrag);
+  window.addEventListener("pointercancel", endDrag);
   function changeGain(db) {
     const i = elements.findIndex(function (e) { return e.type === "Gain"; });
     if (i < 0) { elements.unshift({ type: "Gain", k: Math.pow(10, db / 20) }); rebuild(); return; }

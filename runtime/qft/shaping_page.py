@@ -23,14 +23,18 @@ the gains merged into one leading ``Gain`` (:func:`editable_controller`).
 
 Drag rules (also on the page): a pole or zero handle sits on the loop at its frequency;
 dragging it right or left moves its frequency up or down by one decade per
-:data:`PX_PER_DECADE` pixels (from where the drag began); dragging a complex pair up or down
-multiplies its damping ratio by ten per :data:`PX_PER_DECADE` pixels (up: more damping). The
+:data:`SHAPING_PX_PER_DECADE` pixels (from where the drag began); dragging a complex pair up or down
+multiplies its damping ratio by ten per :data:`SHAPING_PX_PER_DECADE` pixels (up: more damping). The
 gain handle moves the loop with the pointer (vertical drag, in the chart's dB). Keys on a
 focused handle: arrows move it (5 px steps, Shift 0.5 px), ``+``/``-`` change the gain by 1 dB,
 ``Delete`` removes the element.
 
 Numbers are passed to the page as base-64 little-endian float64 arrays, so the page computes
 with the same binary values as Python.
+
+This module returns the page as text (:func:`shaping_page_html`; the QFT room writes no files);
+:func:`trilayer.runtime.paper.shaping.write_shaping_page` writes it whole or not at all, and
+``trilayer shape`` writes it for the actuator, a ``design.json`` or a gallery problem.
 """
 
 from __future__ import annotations
@@ -40,13 +44,11 @@ import dataclasses
 import html
 import importlib.resources
 import json
-import pathlib
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from .. import atomic
 from .controller import Controller
 from .elements import (ComplexPole, ComplexZero, Differentiator, Gain, Integrator, LeadLag, Notch, RealPole,
                        RealZero, SecondOrder)
@@ -54,11 +56,11 @@ from .horowitz import Bound, BoundSet
 from .specs import FORMULA, ClosedLoopSpec, TrackingSpec
 from .validation import check_omega, complex_array, nominal_response, short_repr
 
-__all__ = ["PX_PER_DECADE", "editable_controller", "bound_curves", "page_data", "shaping_page",
-           "write_shaping_page"]
+__all__ = ["SHAPING_PX_PER_DECADE", "editable_controller", "bound_curves", "shaping_page_data",
+           "shaping_page_html"]
 
 #: Pixels of drag per decade of an element's frequency (and per factor 10 of a damping ratio).
-PX_PER_DECADE = 100.0
+SHAPING_PX_PER_DECADE = 100.0
 
 _EDITABLE = (Gain, Integrator, Differentiator, RealZero, RealPole, ComplexZero, ComplexPole)
 #: Closed-loop function of each spec kind, as the page evaluates it.
@@ -191,10 +193,10 @@ def _default_shown(design_omega: np.ndarray, count: int = 8) -> list[int]:
     return sorted({int(np.argmin(np.abs(np.log(design_omega) - t))) for t in targets})
 
 
-def page_data(plants: Any, omega: Any, bounds: BoundSet, controller: Controller, *, nominal: Any,
+def shaping_page_data(plants: Any, omega: Any, bounds: BoundSet, controller: Controller, *, nominal: Any,
               specs: Sequence[Any] = (), prefilter: Controller | None = None, title: str = "QFT loop shaping",
               plant_unit: str = "", controller_unit: str = "") -> dict[str, Any]:
-    """The data the shaping page embeds (a JSON-ready mapping); see :func:`shaping_page`.
+    """The data the shaping page embeds (a JSON-ready mapping); see :func:`shaping_page_html`.
 
     Parameters
     ----------
@@ -248,7 +250,7 @@ def page_data(plants: Any, omega: Any, bounds: BoundSet, controller: Controller,
     bound_list = [{"omega": float(wd[k]), "spec": b.spec, "nint": int(b.intervals.shape[1]),
                    "iv": _b64(b.intervals), "curves": bound_curves(b)} for k, b in enumerate(bounds.combined)]
     return {"title": str(title), "plantUnit": str(plant_unit), "controllerUnit": str(controller_unit),
-            "pxPerDecade": PX_PER_DECADE, "omega": _b64(w), "nominal": _c64(p0),
+            "pxPerDecade": SHAPING_PX_PER_DECADE, "omega": _b64(w), "nominal": _c64(p0),
             "plants": {"n": int(p.shape[0]), **_c64(p)},
             "design": {"omega": _b64(wd), "nominal": _c64(p0d)}, "phases": _b64(phases),
             "bounds": bound_list, "shown": _default_shown(wd),
@@ -260,7 +262,7 @@ def _resource(name: str) -> str:
     return importlib.resources.files(__package__).joinpath(name).read_text(encoding="utf-8")
 
 
-def shaping_page(plants: Any, omega: Any, bounds: BoundSet, controller: Controller, *, nominal: Any,
+def shaping_page_html(plants: Any, omega: Any, bounds: BoundSet, controller: Controller, *, nominal: Any,
                  specs: Sequence[Any] = (), prefilter: Controller | None = None, title: str = "QFT loop shaping",
                  plant_unit: str = "", controller_unit: str = "") -> str:
     """The shaping page as one self-contained HTML document (inline script and style).
@@ -291,51 +293,10 @@ def shaping_page(plants: Any, omega: Any, bounds: BoundSet, controller: Controll
     str
         The HTML text.
     """
-    data = page_data(plants, omega, bounds, controller, nominal=nominal, specs=specs, prefilter=prefilter,
+    data = shaping_page_data(plants, omega, bounds, controller, nominal=nominal, specs=specs, prefilter=prefilter,
                      title=title, plant_unit=plant_unit, controller_unit=controller_unit)
     text = json.dumps(data, allow_nan=False, separators=(",", ":")).replace("</", "<\\/")
     page = _resource("shaping_page.html")
     return (page.replace("{{TITLE}}", html.escape(str(title)))
                 .replace("{{DATA}}", text)
                 .replace("{{SCRIPT}}", _resource("shaping_page.js").replace("</", "<\\/")))
-
-
-def write_shaping_page(path: str | pathlib.Path, plants: Any, omega: Any, bounds: BoundSet, controller: Controller,
-                       *, nominal: Any, specs: Sequence[Any] = (), prefilter: Controller | None = None,
-                       title: str = "QFT loop shaping", plant_unit: str = "",
-                       controller_unit: str = "") -> pathlib.Path:
-    """Write the shaping page (:func:`shaping_page`) to ``path``, whole or not at all.
-
-    Parameters
-    ----------
-    path : str or pathlib.Path
-        The HTML file to write (its folder must exist).
-    plants : array_like
-        Complex plant responses of the members on ``omega``, shape (n_members, n_omega).
-    omega : array_like
-        Frequency grid (rad/s, ascending, > 0).
-    bounds : BoundSet
-        The QFT bounds at the design frequencies.
-    controller : Controller
-        The initial controller.
-    nominal : control.LTI or callable
-        The nominal plant ``P0``.
-    specs : sequence of ClosedLoopSpec or TrackingSpec
-        Specifications whose closed-loop functions are plotted.
-    prefilter : Controller, optional
-        Prefilter ``F`` for the tracking panel.
-    title : str
-        Page title.
-    plant_unit, controller_unit : str
-        Units of ``P`` and ``G``.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-    """
-    target = atomic.check_file_target(path)
-    atomic.write_text(target, shaping_page(plants, omega, bounds, controller, nominal=nominal, specs=specs,
-                                           prefilter=prefilter, title=title, plant_unit=plant_unit,
-                                           controller_unit=controller_unit))
-    return target
