@@ -280,6 +280,8 @@ def _open(browser, path: pathlib.Path) -> None:
     assert browser.execute_script("return window.trilayerShaping && window.trilayerShaping.ready") is True
     errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
     assert not errors, errors
+    # self-contained: the page fetched nothing (no script, style, font or image resource)
+    assert browser.execute_script("return performance.getEntriesByType('resource').length") == 0
 
 
 def _state(browser) -> tuple[Controller, np.ndarray]:
@@ -401,9 +403,11 @@ def test_keyboard_moves_changes_gain_deletes_and_adds(browser, page, bset):
                                                    for e in ctrl.elements)
     _check_against_python(browser, bset, ctrl, loop)
     browser.find_element(By.CSS_SELECTOR, "button[data-add='ComplexPole']").click()
-    ctrl, loop = _state(browser)
-    assert len(ctrl.elements) == n and isinstance(ctrl.elements[-1], ComplexPole) and ctrl.elements[-1].zeta == 0.5
     assert browser.execute_script("return document.activeElement.id") == f"handle-{n - 1}"  # focus on the new one
+    browser.find_element(By.TAG_NAME, "body").send_keys("-")  # the gain keys work outside the handles too
+    ctrl, loop = _state(browser)
+    assert ctrl.elements[0].k == pytest.approx(start.elements[0].k, rel=1e-12)  # +1 dB then -1 dB
+    assert len(ctrl.elements) == n and isinstance(ctrl.elements[-1], ComplexPole) and ctrl.elements[-1].zeta == 0.5
     _check_against_python(browser, bset, ctrl, loop)
     # typing a parameter: a bad value is refused with a message, a good one applied
     field = browser.find_element(By.ID, f"param-{n - 1}-zeta")
@@ -440,6 +444,22 @@ def test_export_reproduces_the_page_loop_and_screenshot(browser, page, bset):
     shot = page.parent / "shaping.png"
     assert browser.save_screenshot(str(shot))
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000
+
+
+def test_bound_selection_shows_the_violated_bounds(browser, page, bset):
+    from selenium.webdriver.common.by import By
+
+    _open(browser, page)
+    violated = [DESIGN_OMEGA[k] for k, v in enumerate(browser.execute_script("return trilayerShaping.violations()"))
+                if v is None or v > 0]
+    assert violated  # the test controller violates some bounds
+    browser.find_element(By.ID, "show-violated").click()
+    drawn = {float(e.get_attribute("data-omega")) for e in browser.find_elements(By.CSS_SELECTOR, "path[data-omega]")}
+    assert drawn == set(violated)
+    boxes = browser.find_elements(By.CSS_SELECTOR, "#violations tbody input[type=checkbox]")
+    assert [b.is_selected() for b in boxes] == [w in violated for w in DESIGN_OMEGA]
+    bad_rows = browser.find_elements(By.CSS_SELECTOR, "#violations tbody tr.bad")
+    assert len(bad_rows) == len(violated)
 
 
 def test_cli_actuator_page_from_a_design_json(browser, tmp_path):

@@ -442,8 +442,8 @@
       case "ArrowRight": dx = step; break;
       case "ArrowUp": dy = -step; break;
       case "ArrowDown": dy = step; break;
-      case "+": case "=": changeGain(1); ev.preventDefault(); return;
-      case "-": case "_": changeGain(-1); ev.preventDefault(); return;
+      case "+": case "=": changeGain(1); ev.preventDefault(); ev.stopPropagation(); return;
+      case "-": case "_": changeGain(-1); ev.preventDefault(); ev.stopPropagation(); return;
       case "Delete": case "Backspace": remove(i); ev.preventDefault(); return;
       default: return;
     }
@@ -649,6 +649,13 @@
       rebuild();
       document.getElementById("handle-" + selected).focus();
     });
+  });
+  // + and - change the gain wherever the focus is, except in a text field
+  document.addEventListener("keydown", function (ev) {
+    const tag = ev.target && ev.target.tagName;
+    if (tag === "INPUT" || tag === "TEXTAREA" || ev.ctrlKey || ev.metaKey || ev.altKey) return;
+    if (ev.key === "+" || ev.key === "=") { changeGain(1); ev.preventDefault(); }
+    if (ev.key === "-" || ev.key === "_") { changeGain(-1); ev.preventDefault(); }
   });
   document.getElementById("reset").addEventListener("click", function () { elements = clone(initialElements); selected = 0; rebuild(); });
   document.getElementById("export").addEventListener("click", exportController);
