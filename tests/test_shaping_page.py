@@ -177,6 +177,13 @@ def test_page_is_self_contained_and_written_whole(bset, tmp_path):
     assert data["controller"]["elements"] == json.loads(sp.editable_controller(CONTROLLER).to_json())["elements"]
 
 
+def test_title_is_escaped_and_never_substituted_twice(bset):
+    title = "<b>P & G</b> {{DATA}} </script>"
+    text = sp.shaping_page_html(plants(GRID), GRID, bset, CONTROLLER, nominal=nominal, title=title)
+    assert "<title>&lt;b&gt;P &amp; G&lt;/b&gt; {{DATA}} &lt;/script&gt;</title>" in text
+    assert text.count("</script>") == 2  # the data block and the script: nothing in them closes early
+
+
 @pytest.mark.parametrize("change, error, match", [
     ({"plants": np.ones((3, 5))}, ValueError, "plants must have shape"),
     ({"omega": GRID[::-1]}, ValueError, "ascending"),

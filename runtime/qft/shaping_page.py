@@ -40,10 +40,10 @@ This module returns the page as text (:func:`shaping_page_html`; the QFT room wr
 from __future__ import annotations
 
 import base64
-import dataclasses
 import html
 import importlib.resources
 import json
+import re
 from collections.abc import Sequence
 from typing import Any
 
@@ -194,8 +194,9 @@ def _default_shown(design_omega: np.ndarray, count: int = 8) -> list[int]:
 
 
 def shaping_page_data(plants: Any, omega: Any, bounds: BoundSet, controller: Controller, *, nominal: Any,
-              specs: Sequence[Any] = (), prefilter: Controller | None = None, title: str = "QFT loop shaping",
-              plant_unit: str = "", controller_unit: str = "") -> dict[str, Any]:
+                      specs: Sequence[Any] = (), prefilter: Controller | None = None,
+                      title: str = "QFT loop shaping", plant_unit: str = "",
+                      controller_unit: str = "") -> dict[str, Any]:
     """The data the shaping page embeds (a JSON-ready mapping); see :func:`shaping_page_html`.
 
     Parameters
@@ -263,8 +264,8 @@ def _resource(name: str) -> str:
 
 
 def shaping_page_html(plants: Any, omega: Any, bounds: BoundSet, controller: Controller, *, nominal: Any,
-                 specs: Sequence[Any] = (), prefilter: Controller | None = None, title: str = "QFT loop shaping",
-                 plant_unit: str = "", controller_unit: str = "") -> str:
+                      specs: Sequence[Any] = (), prefilter: Controller | None = None,
+                      title: str = "QFT loop shaping", plant_unit: str = "", controller_unit: str = "") -> str:
     """The shaping page as one self-contained HTML document (inline script and style).
 
     Parameters
@@ -294,9 +295,9 @@ def shaping_page_html(plants: Any, omega: Any, bounds: BoundSet, controller: Con
         The HTML text.
     """
     data = shaping_page_data(plants, omega, bounds, controller, nominal=nominal, specs=specs, prefilter=prefilter,
-                     title=title, plant_unit=plant_unit, controller_unit=controller_unit)
-    text = json.dumps(data, allow_nan=False, separators=(",", ":")).replace("</", "<\\/")
-    page = _resource("shaping_page.html")
-    return (page.replace("{{TITLE}}", html.escape(str(title)))
-                .replace("{{DATA}}", text)
-                .replace("{{SCRIPT}}", _resource("shaping_page.js").replace("</", "<\\/")))
+                             title=title, plant_unit=plant_unit, controller_unit=controller_unit)
+    parts = {"TITLE": html.escape(str(title)),
+             "DATA": json.dumps(data, allow_nan=False, separators=(",", ":")).replace("</", "<\\/"),
+             "SCRIPT": _resource("shaping_page.js").replace("</", "<\\/")}
+    # one pass, so that a title or data holding "{{...}}" is never substituted again
+    return re.sub(r"\{\{(TITLE|DATA|SCRIPT)\}\}", lambda m: parts[m.group(1)], _resource("shaping_page.html"))
