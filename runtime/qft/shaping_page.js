@@ -604,13 +604,15 @@
         el("path", { d: d, fill: "none", stroke: "#c0392b", "stroke-width": 1.5, "stroke-dasharray": j % 2 ? "6,3" : "" }, g);
       });
       const leg = el("g", {}, g);
-      el("rect", { x: EW - EM.r - 154, y: EM.t + 2, width: 152, height: 13 * (2 + f.limits.length) + 2, fill: "rgba(255,255,255,0.85)", stroke: "#ddd" }, leg);
       const items = [["max over members", "#1e5ac8", ""], ["min over members", "#1e5ac8", "4,3"]]
         .concat(f.limits.map(function (l, j) { return [l.label, "#c0392b", j % 2 ? "6,3" : ""]; }));
+      const lw = 34 + 6.3 * Math.max.apply(null, items.map(function (it) { return it[0].length; }));
+      const lx = EW - EM.r - lw - 2;
+      el("rect", { x: lx, y: EM.t + 2, width: lw, height: 13 * items.length + 4, fill: "rgba(255,255,255,0.85)", stroke: "#ddd" }, leg);
       items.forEach(function (it, j) {
-        const y = EM.t + 12 + 13 * j;
-        el("line", { x1: EW - EM.r - 150, x2: EW - EM.r - 130, y1: y - 4, y2: y - 4, stroke: it[1], "stroke-width": 1.5, "stroke-dasharray": it[2] }, leg);
-        text(leg, EW - EM.r - 126, y, it[0]);
+        const y = EM.t + 14 + 13 * j;
+        el("line", { x1: lx + 4, x2: lx + 24, y1: y - 4, y2: y - 4, stroke: it[1], "stroke-width": 1.5, "stroke-dasharray": it[2] }, leg);
+        text(leg, lx + 28, y, it[0]);
       });
     });
   }
