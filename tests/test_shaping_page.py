@@ -469,6 +469,22 @@ def test_bound_selection_shows_the_violated_bounds(browser, page, bset):
     assert len(bad_rows) == len(violated)
 
 
+def test_wheel_zooms_the_magnitude_axis(browser, page, bset):
+    from selenium.webdriver.common.actions.wheel_input import ScrollOrigin
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    _open(browser, page)
+    span = lambda: float(browser.find_element(By.ID, "ymax").get_attribute("value")) - \
+        float(browser.find_element(By.ID, "ymin").get_attribute("value"))  # noqa: E731
+    before = span()
+    ActionChains(browser).scroll_from_origin(ScrollOrigin.from_element(browser.find_element(By.ID, "nichols")), 0, 120) \
+        .perform()
+    assert span() > before  # zoomed out
+    ctrl, loop = _state(browser)
+    _check_against_python(browser, bset, ctrl, loop)  # the numbers do not depend on the view
+
+
 def test_cli_actuator_page_from_a_design_json(browser, tmp_path):
     """``trilayer shape design.json`` on the paper's problem (its Eq. (40) controller in the
     design.json zpk form): the page loads, its loop is G P0 of that controller, and a

@@ -652,6 +652,13 @@
       document.getElementById("handle-" + selected).focus();
     });
   });
+  // the mouse wheel over the chart zooms the magnitude axis about the pointer (10 % a notch)
+  svg.addEventListener("wheel", function (ev) {
+    ev.preventDefault();
+    const r = svg.getBoundingClientRect(), at = Y1 - (ev.clientY - r.top - M.t) / pxPerDb();
+    const f = ev.deltaY > 0 ? 1.1 : 1 / 1.1;
+    setRange(Math.round(at - (at - Y0) * f), Math.round(at + (Y1 - at) * f));
+  }, { passive: false });
   // + and - change the gain wherever the focus is, except in a text field
   document.addEventListener("keydown", function (ev) {
     const tag = ev.target && ev.target.tagName;
