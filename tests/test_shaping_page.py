@@ -341,6 +341,18 @@ def test_page_equals_python_before_any_edit(browser, page, bset):
     assert rel_err(loop, design_loop(CONTROLLER)) < 1e-9  # the LeadLag split changes nothing
 
 
+def test_every_element_kind_and_sign_evaluates_as_in_python(browser, bset, tmp_path):
+    """Right half-plane zero, unstable pole, negative damping, negative gain, LeadLag, Notch,
+    SecondOrder (split by editable_controller): the page's loop and envelopes are Python's."""
+    path = write_shaping_page(tmp_path / "all.html", plants(GRID), GRID, bset, ALL_ELEMENTS, nominal=nominal,
+                              specs=SPECS, prefilter=PREFILTER)
+    _open(browser, path)
+    ctrl, loop = _state(browser)
+    assert ctrl == sp.editable_controller(ALL_ELEMENTS)
+    assert rel_err(loop, design_loop(ALL_ELEMENTS)) < 1e-9
+    _check_against_python(browser, bset, ctrl, loop)
+
+
 def test_dragging_a_real_pole_moves_its_frequency_and_the_loop(browser, page, bset):
     _open(browser, page)
     i = _index(browser, "RealPole")
