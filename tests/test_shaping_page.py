@@ -514,9 +514,10 @@ def test_cli_actuator_page_from_a_design_json(browser, tmp_path):
     (tmp_path / "design.json").write_text(json.dumps(design))
     out = tmp_path / "out"
     out.mkdir()
-    proc = _cli("shape", str(tmp_path / "design.json"), "--out", str(out / "shaping.html"), "--members", "5",
-                "--points", "200")
-    assert proc.returncode == 0, proc.stderr
+    from trilayer.runtime import cli
+
+    assert cli.main(["shape", str(tmp_path / "design.json"), "--out", str(out / "shaping.html"), "--members", "5",
+                     "--points", "200"]) == 0
     _open(browser, out / "shaping.html")
     page_ctrl = Controller.from_json(browser.execute_script("return trilayerShaping.controllerJSON()"))
     loop = browser.execute_script("return trilayerShaping.loopAtDesign()")

@@ -390,7 +390,7 @@
     if (e.type === "RealZero" || e.type === "RealPole") e.omega = e0.omega * f;
     if (e.type === "ComplexZero" || e.type === "ComplexPole") {
       e.omega_n = e0.omega_n * f;
-      e.zeta = clampZeta((e0.zeta === 0 ? 1e-3 : e0.zeta) * Math.pow(10, -dy / PXD));
+      if (dy !== 0) e.zeta = clampZeta((e0.zeta === 0 ? 1e-3 : e0.zeta) * Math.pow(10, -dy / PXD));
     }
     return e;
   }
@@ -417,7 +417,12 @@
   // pointer events reach the window (they bubble from the captured SVG): one listener each
   window.addEventListener("pointermove", onMove);
   window.addEventListener("pointerup", endDrag);
-  window.addEventListener("pointercancel", endDrag);
+  window.addEventListener("pointercancel", function () {  // the system took the pointer: undo this drag
+    if (!drag) return;
+    elements[drag.i] = drag.e0;
+    drag = null;
+    update(); refreshTable();
+  });
   function changeGain(db) {
     const i = elements.findIndex(function (e) { return e.type === "Gain"; });
     if (i < 0) { elements.unshift({ type: "Gain", k: Math.pow(10, db / 20) }); rebuild(); return; }
