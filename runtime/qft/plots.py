@@ -35,10 +35,10 @@ from matplotlib.ticker import LogLocator
 from .checks import FrequencyCheck
 from .horowitz import Bound, BoundSet
 from .simulation import FamilyTimeResponse
-from .templates import Template
+from .templates import Template, nichols_boundary
 
 __all__ = ["nichols_axes", "add_nichols_grid", "mark_critical_point", "plot_templates", "plot_bounds",
-           "plot_loop", "legend_proxy", "plot_time_family", "plot_frequency_check", "bound_segments",
+           "plot_loop", "plot_nichols", "plot_member_loops", "place_label", "legend_proxy", "plot_time_family", "plot_frequency_check", "bound_segments",
            "worst_time_member"]
 
 #: Closed-loop magnitudes |L/(1+L)| of the M-contours of :func:`add_nichols_grid`, dB.
@@ -103,17 +103,19 @@ def add_nichols_grid(ax: Axes, m_db: Sequence[float] = M_CONTOURS_DB) -> None:
     """
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
     shifts = 360.0 * np.arange(np.floor(x0 / 360.0), np.ceil(x1 / 360.0) + 1.0)
+    mark_critical_point(ax)
     for m in m_db:
         phase, mag = _m_contour(float(m))
         xs = np.concatenate([np.append(phase + s, np.nan) for s in shifts])
         ys = np.tile(np.append(mag, np.nan), shifts.size)
         ax.plot(xs, ys, "-", color="0.6", lw=0.6, zorder=0.5, gid="m_contour")
-        seen = np.isfinite(phase) & (phase >= x0) & (phase <= x1) & (mag >= y0) & (mag <= y1)
-        if seen.any():
-            k = np.flatnonzero(seen)[np.argmax(phase[seen])]
-            ax.annotate(f"{m:g} dB", (phase[k], mag[k]), xytext=(-2, 2), textcoords="offset points",
-                        ha="right", va="bottom", fontsize="x-small", color="0.4", gid="m_label")
-    mark_critical_point(ax)
+        # label candidates: the visible points, the right-most of the (-360, 0] copy first,
+        # then the rest of that copy, then the other copies (skipped where labels would collide)
+        order = np.argsort(-np.where(np.isfinite(phase), phase, -np.inf))
+        cand = np.concatenate([np.column_stack([phase[order] + s, mag[order]])
+                               for s in sorted(shifts, key=abs)])
+        seen = (cand[:, 0] >= x0) & (cand[:, 0] <= x1) & (cand[:, 1] >= y0) & (cand[:, 1] <= y1)
+        place_label(ax, cand[seen][::8], f"{m:g} dB", color="0.35", gid="m_label")
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
 
@@ -130,6 +132,104 @@ def mark_critical_point(ax: Axes) -> None:
         return
     ax.plot([-180.0], [0.0], "+", color="red", ms=10, mew=2, zorder=5, gid="critical_point",
             label="critical point (-180 deg, 0 dB)")
+    _reserve(ax, -180.0, 0.0, 12.0)
+
+
+#: Font size of the labels written on Nichols charts (bounds, marks, M-contours), points.
+LABEL_FONTSIZE = 7.0
+
+
+def _label_boxes(ax: Axes) -> list:
+    """The labels already placed on ``ax``: (x, y data anchor, box in points relative to it)."""
+    boxes = getattr(ax, "_trilayer_label_boxes", None)
+    if boxes is None:
+        boxes = []
+        ax._trilayer_label_boxes = boxes
+    return boxes
+
+
+def _to_points(ax: Axes, xy: np.ndarray) -> np.ndarray:
+    """Data coordinates to display points (1/72 inch), shape (n, 2)."""
+    return ax.transData.transform(np.asarray(xy, dtype=float).reshape(-1, 2)) * (72.0 / ax.figure.dpi)
+
+
+#: Label positions tried around each candidate point: offset (points), alignment.
+_OFFSETS = (((3, 3), "left", "bottom"), ((-3, 3), "right", "bottom"),
+            ((3, -3), "left", "top"), ((-3, -3), "right", "top"))
+
+
+def place_label(ax: Axes, candidates: np.ndarray, text: str, *, color: object = "k", gid: str | None = None,
+                force: bool = False, fontsize: float = LABEL_FONTSIZE) -> bool:
+    """Write ``text`` at the first candidate point where it overlaps no earlier label.
+
+    A greedy, fixed rule (no search at draw time): the candidates are tried in order, each with
+    four offsets (upper right, upper left, lower right, lower left); the text's box is estimated
+    from its length and font size and must lie inside the axes and clear of every label placed
+    by this function on ``ax`` before (boxes are kept per axes, in data anchors, so they stay
+    valid when the view changes). Used for bound labels, frequency marks and M-contour labels,
+    so the labels of one chart never pile up.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    candidates : array_like
+        ``(n, 2)`` data points, in order of preference.
+    text : str
+    color : matplotlib color
+    gid : str, optional
+        The ``gid`` of the written annotation.
+    force : bool
+        When no candidate is free, write it at the first one anyway (else skip it).
+    fontsize : float
+        Points.
+
+    Returns
+    -------
+    bool
+        Whether the label was written.
+    """
+    cand = np.asarray(candidates, dtype=float).reshape(-1, 2)
+    cand = cand[np.all(np.isfinite(cand), axis=1)]
+    if not cand.size:
+        return False
+    w, h = 0.58 * fontsize * len(text) + 2.0, 1.3 * fontsize
+    boxes = _label_boxes(ax)
+    bbox = ax.bbox
+    k = 72.0 / ax.figure.dpi
+    x0, y0, x1, y1 = bbox.x0 * k, bbox.y0 * k, bbox.x1 * k, bbox.y1 * k
+    if boxes:
+        anchors = _to_points(ax, [b[:2] for b in boxes])
+        taken = anchors[:, [0, 1, 0, 1]] + np.array([b[2] for b in boxes])  # (n, 4) x0 y0 x1 y1
+    else:
+        taken = np.empty((0, 4))
+    pts = _to_points(ax, cand)
+    for (dx, dy), ha, va in _OFFSETS:
+        bx0 = pts[:, 0] + (dx if ha == "left" else dx - w)
+        by0 = pts[:, 1] + (dy if va == "bottom" else dy - h)
+        box = np.stack([bx0, by0, bx0 + w, by0 + h], axis=1)
+        ok = (box[:, 0] >= x0) & (box[:, 2] <= x1) & (box[:, 1] >= y0) & (box[:, 3] <= y1)
+        if taken.size:
+            overlap = ((box[:, None, 0] < taken[None, :, 2]) & (box[:, None, 2] > taken[None, :, 0])
+                       & (box[:, None, 1] < taken[None, :, 3]) & (box[:, None, 3] > taken[None, :, 1]))
+            ok &= ~overlap.any(axis=1)
+        if ok.any():
+            i = int(np.argmax(ok))
+            break
+    else:
+        if not force:
+            return False
+        i, ((dx, dy), ha, va) = 0, _OFFSETS[0]
+    rel = (dx if ha == "left" else dx - w, dy if va == "bottom" else dy - h)
+    boxes.append((cand[i, 0], cand[i, 1], (rel[0], rel[1], rel[0] + w, rel[1] + h)))
+    ax.annotate(text, tuple(cand[i]), xytext=(dx, dy), textcoords="offset points", ha=ha, va=va,
+                fontsize=fontsize, color=color, gid=gid, annotation_clip=False,
+                bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.75})
+    return True
+
+
+def _reserve(ax: Axes, x: float, y: float, size: float = 8.0) -> None:
+    """Keep labels off a marker (e.g. the critical point): a ``size`` x ``size`` point box."""
+    _label_boxes(ax).append((x, y, (-size / 2, -size / 2, size / 2, size / 2)))
 
 
 def _colors(n: int) -> list:
@@ -238,13 +338,14 @@ def bound_segments(b: Bound) -> tuple[np.ndarray, np.ndarray]:
 def plot_bounds(
     bounds: Bound | Sequence[Bound] | BoundSet, ax: Axes | None = None,
     mag_range_db: tuple[float, float] = (-60.0, 60.0), n_mag: int = 400, shade: bool = False,
-    grid: bool = True, labels: Sequence[str] | None = None,
+    grid: bool = True, labels: Sequence[str] | None = None, colors: Sequence[Any] | None = None,
 ) -> tuple[Figure, Axes]:
     """Bounds on the nominal open loop as labelled curves, one colour per bound.
 
     Solid curves: the loop must lie on or above them; dashed: on or below (see
     :func:`bound_segments`). Each bound's label (its frequency in rad/s, else its spec) is
-    written next to its curve and in the legend.
+    written at its curve (:func:`place_label`, clear of the other labels); the legend only
+    explains the two line styles, so many bounds never make a long legend.
 
     Parameters
     ----------
@@ -261,6 +362,8 @@ def plot_bounds(
         Add the Nichols grid.
     labels : sequence of str, optional
         Labels (default: the frequency of each bound, else its spec).
+    colors : sequence of matplotlib colors, optional
+        One colour per bound (default: tab10, or viridis beyond 10 bounds).
 
     Returns
     -------
@@ -275,14 +378,18 @@ def plot_bounds(
         raise ValueError(f"mag_range_db must be finite (lo, hi) with lo < hi, got {mag_range_db!r}")
     fig, ax = nichols_axes(ax)
     mags = np.linspace(lo, hi, int(n_mag))
-    handles = []
     n = len(items)
-    for i, (b, color) in enumerate(zip(items, _colors(n))):
+    colors = _colors(n) if colors is None else list(colors)
+    if len(colors) != n:
+        raise ValueError(f"colors must have {n} entries, got {len(colors)}")
+    texts = []
+    for i, (b, color) in enumerate(zip(items, colors)):
         if shade and b.phases_deg.size >= 2:
             forbidden = ~b.allows_on_grid(mags[:, None])  # (n_mag, n_phase), exact at grid phases
             ax.contourf(b.phases_deg, mags, forbidden.astype(float), levels=[0.5, 1.5], colors=[color], alpha=0.15)
         above, below = bound_segments(b)
         text = labels[i] if labels is not None else (_label(b.omega) if b.omega is not None else b.spec)
+        texts.append(text)
         ax.add_collection(LineCollection(above, colors=[color], linewidths=1.5, linestyles="solid",
                                          label=text, gid="bound_above"), autolim=False)
         ax.add_collection(LineCollection(below, colors=[color], linewidths=1.5, linestyles="dashed",
@@ -290,25 +397,35 @@ def plot_bounds(
         if b.phases_deg.size < 2:  # one phase: its allowed ends as ticks
             ends = b.intervals[0][np.isfinite(b.intervals[0])]
             ax.plot(np.full(ends.size, b.phases_deg[0]), ends, "_", color=color, ms=10)
-        handles.append(Line2D([], [], color=color, lw=1.5, label=text))
-        # the label at the curve: at a phase that moves with the bound's rank, so labels spread
-        seg = above if above.size else below
-        if seg.size:
-            target = b.phases_deg[0] + (0.1 + 0.8 * (i / max(n - 1, 1))) * np.ptp(b.phases_deg)
-            mid = seg.mean(axis=1)
-            inside = (mid[:, 1] >= lo) & (mid[:, 1] <= hi)
-            if inside.any():
-                k = np.flatnonzero(inside)[np.argmin(np.abs(mid[inside, 0] - target))]
-                ax.annotate(text, tuple(mid[k]), xytext=(2, 3), textcoords="offset points",
-                            fontsize="x-small", color=color, gid="bound_label")
-    handles += [Line2D([], [], color="0.3", ls="-", label="solid: loop on or above"),
-                Line2D([], [], color="0.3", ls="--", label="dashed: loop on or below")]
     ax.set_xlim(min(b.phases_deg[0] for b in items), max(b.phases_deg[-1] for b in items))
     ax.set_ylim(lo, hi)
-    ax.legend(handles=handles, fontsize="small", title="bounds", **_OUTSIDE)
+    for i, (b, color, text) in enumerate(zip(items, colors, texts)):
+        _label_bound(ax, b, text, color, (0.1 + 0.8 * (i / max(n - 1, 1))), (lo, hi))
     if grid:
         add_nichols_grid(ax)
+    handles = [Line2D([], [], color="0.3", ls="-", label="solid: loop on or above"),
+               Line2D([], [], color="0.3", ls="--", label="dashed: loop on or below")]
+    ax.legend(handles=handles, fontsize="small", title="bounds (labelled at the curve)", **_OUTSIDE)
     return fig, ax
+
+
+def _label_bound(ax: Axes, b: Bound, text: str, color: object, where: float,
+                 mag_range: tuple[float, float]) -> None:
+    """The bound's label at its curve: candidates along the curve, nearest to the phase at
+    fraction ``where`` of the bound's phase span first (so labels of many bounds spread)."""
+    above, below = bound_segments(b)
+    seg = np.concatenate([above, below]) if above.size or below.size else np.empty((0, 2, 2))
+    if b.phases_deg.size < 2:
+        ends = b.intervals[0][np.isfinite(b.intervals[0])]
+        mid = np.column_stack([np.full(ends.size, b.phases_deg[0]), ends])
+    else:
+        mid = seg.mean(axis=1)
+    mid = mid[(mid[:, 1] >= mag_range[0]) & (mid[:, 1] <= mag_range[1])]
+    if not mid.size:
+        return
+    target = b.phases_deg[0] + where * np.ptp(b.phases_deg)
+    order = np.argsort(np.abs(mid[:, 0] - target), kind="stable")
+    place_label(ax, mid[order][::2], text, color=color, gid="bound_label", force=True)
 
 
 def _repeat_bounds(ax: Axes) -> None:
@@ -323,12 +440,31 @@ def _repeat_bounds(ax: Axes) -> None:
         lo, hi = base[..., 0].min(), base[..., 0].max()
         shifts = 360.0 * np.arange(np.floor((x0 - hi) / 360.0), np.ceil((x1 - lo) / 360.0) + 1.0)
         copies = base[None] + np.stack([shifts, np.zeros_like(shifts)], -1)[:, None, None, :]
-        coll.set_segments(list(copies.reshape(-1, 2, 2)))
+        coll.set_segments(copies.reshape(-1, 2, 2))
+
+
+def _loop_nichols(loop: Any, omega: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``omega``, the loop response, its phase (unwrapped, starting in (-360, 0] deg) and dB."""
+    w = np.asarray(omega, dtype=float).ravel()
+    if w.size < 2 or np.any(np.diff(w) <= 0) or np.any(w <= 0):
+        raise ValueError("omega must be ascending, positive, with at least 2 values")
+    if isinstance(loop, control.LTI):
+        resp = np.asarray(loop(1j * w)).ravel()
+    else:
+        resp = np.asarray(loop, dtype=complex).ravel()
+        if resp.size != w.size:
+            raise ValueError(f"loop response must have {w.size} values, got {resp.size}")
+    if np.any(resp == 0) or not np.all(np.isfinite(resp)):
+        raise ValueError("loop response must be finite and nonzero")
+    phase = np.rad2deg(np.unwrap(np.angle(resp)))
+    phase -= 360.0 * np.ceil(phase[0] / 360.0)  # start in (-360, 0]
+    return w, resp, phase, 20.0 * np.log10(np.abs(resp))
 
 
 def plot_loop(
     loop: control.LTI | np.ndarray, omega: np.ndarray, ax: Axes | None = None,
     marks: Sequence[float] | None = None, grid: bool = True, label: str = "nominal loop L0",
+    mark_colors: Sequence[Any] | None = None,
 ) -> tuple[Figure, Axes]:
     """The nominal open loop on the Nichols chart with marked frequencies and the critical point.
 
@@ -346,30 +482,20 @@ def plot_loop(
     ax : matplotlib.axes.Axes, optional
     marks : sequence of float, optional
         Frequencies to mark (e.g. the design frequencies), rad/s; interpolated on the curve and
-        labelled with their value and unit.
+        labelled with their value and unit where the label finds room (:func:`place_label`).
     grid : bool
         Add the Nichols grid (when no other grid is on the axes).
     label : str
+        Legend entry of the loop.
+    mark_colors : sequence of matplotlib colors, optional
+        One colour per mark (e.g. the colour of the bound at that frequency); default black.
 
     Returns
     -------
     fig : matplotlib.figure.Figure
     ax : matplotlib.axes.Axes
     """
-    w = np.asarray(omega, dtype=float).ravel()
-    if w.size < 2 or np.any(np.diff(w) <= 0) or np.any(w <= 0):
-        raise ValueError("omega must be ascending, positive, with at least 2 values")
-    if isinstance(loop, control.LTI):
-        resp = np.asarray(loop(1j * w)).ravel()
-    else:
-        resp = np.asarray(loop, dtype=complex).ravel()
-        if resp.size != w.size:
-            raise ValueError(f"loop response must have {w.size} values, got {resp.size}")
-    if np.any(resp == 0) or not np.all(np.isfinite(resp)):
-        raise ValueError("loop response must be finite and nonzero")
-    phase = np.rad2deg(np.unwrap(np.angle(resp)))
-    phase -= 360.0 * np.ceil(phase[0] / 360.0)  # start in (-360, 0]
-    mag = 20.0 * np.log10(np.abs(resp))
+    w, _, phase, mag = _loop_nichols(loop, omega)
     fresh = ax is None or not (ax.lines or ax.collections)
     fig, ax = nichols_axes(ax)
     (line,) = ax.plot(phase, mag, "-", color="k", lw=1.5, label=label, zorder=4)
@@ -381,11 +507,17 @@ def plot_loop(
             raise ValueError(f"mark {wm[bad][0]} lies outside omega [{w[0]}, {w[-1]}]")
         pm = np.interp(np.log(wm), np.log(w), phase)
         mm = np.interp(np.log(wm), np.log(w), mag)
-        (dots,) = ax.plot(pm, mm, "s", color="k", ms=4, ls="", zorder=4, label="marked frequencies")
-        handles.append(dots)
-        for f, x, y in zip(wm, pm, mm):
-            ax.annotate(f"{f:.3g} rad/s", (x, y), textcoords="offset points", xytext=(4, 4),
-                        fontsize="x-small", gid="loop_mark")
+        mc = ["k"] * wm.size if mark_colors is None else list(mark_colors)
+        if len(mc) != wm.size:
+            raise ValueError(f"mark_colors must have {wm.size} entries (one per mark), got {len(mc)}")
+        ax.scatter(pm, mm, s=22, c=[matplotlib.colors.to_rgba(c) for c in mc], marker="s",
+                   edgecolors="k", linewidths=0.6, zorder=4.5, gid="loop_marks")
+        handles.append(Line2D([], [], ls="", marker="s", mfc="0.6", mec="k", ms=5,
+                              label="marked frequencies" if mark_colors is None
+                              else "design frequencies (colour of their bound)"))
+        pending = [(f"{f:.3g} rad/s", x, y, c) for f, x, y, c in zip(wm, pm, mm, mc)]
+    else:
+        pending = []
     if fresh:
         ax.relim()
         ax.autoscale_view()
@@ -395,6 +527,8 @@ def plot_loop(
         ax.set_xlim(min(x0, phase[seen].min() - 10.0), max(x1, phase[seen].max() + 10.0))
         _repeat_bounds(ax)
     mark_critical_point(ax)
+    for text, x, y, c in pending:  # at the mark, in a free corner; skipped where none is free
+        place_label(ax, [(x, y)], text, color=c, gid="loop_mark")
     handles.append(next(ln for ln in ax.lines if ln.get_gid() == "critical_point"))
     old = ax.get_legend()
     before = list(old.legend_handles) if old is not None else []
@@ -403,6 +537,222 @@ def plot_loop(
     if grid and not any(ln.get_gid() == "m_contour" for ln in ax.lines):
         add_nichols_grid(ax)
     return fig, ax
+
+
+def plot_member_loops(members: np.ndarray, omega: np.ndarray, ax: Axes, style: str = "envelope",
+                      reference_phase: float | None = None, color: object = "C0",
+                      cells: tuple[int, int] = (320, 240)) -> Any:
+    """The open loops ``L_i(j omega)`` of every family member on a Nichols chart, rasterised.
+
+    ``style="lines"`` draws every member's loop (one rasterised ``LineCollection``);
+    ``style="envelope"`` draws the region the members' loops sweep: the Nichols cells of a
+    ``cells`` raster over the current view that some member's loop passes through (its curves
+    densified linearly between frequency points), grown by one cell so that neighbouring
+    members' loops close up, as one image. Each member's phase is unwrapped
+    along frequency and shifted by a multiple of 360 deg to start nearest ``reference_phase``
+    (the nominal loop's first phase), so the members lie on the same sheet as the nominal loop.
+    Set the view limits before calling.
+
+    Parameters
+    ----------
+    members : array_like
+        Complex ``(n_members, n_omega)``: every member's open loop on ``omega``.
+    omega : array_like
+        Frequencies, rad/s, ascending (``n_omega``).
+    ax : matplotlib.axes.Axes
+    style : {"envelope", "lines"}
+    reference_phase : float, optional
+        Degrees (default: the members' median first phase).
+    color : matplotlib color
+    cells : (int, int)
+        Raster columns and rows of the envelope.
+
+    Returns
+    -------
+    matplotlib.image.AxesImage or matplotlib.collections.LineCollection
+    """
+    z = np.asarray(members, dtype=complex)
+    w = np.asarray(omega, dtype=float).ravel()
+    if z.ndim != 2 or z.shape[1] != w.size or z.shape[0] < 1:
+        raise ValueError(f"members must be (n_members, n_omega={w.size}), got {z.shape}")
+    if np.any(z == 0) or not np.all(np.isfinite(z)):
+        raise ValueError("members must be finite and nonzero (Nichols coordinates)")
+    if style not in ("envelope", "lines"):
+        raise ValueError(f"style must be 'envelope' or 'lines', got {style!r}")
+    phase = np.rad2deg(np.unwrap(np.angle(z), axis=1))
+    ref = float(np.median(phase[:, 0])) if reference_phase is None else float(reference_phase)
+    phase -= 360.0 * np.round((phase[:, :1] - ref) / 360.0)
+    mag = 20.0 * np.log10(np.abs(z))
+    if style == "lines":
+        coll = LineCollection(np.stack([phase, mag], axis=-1), colors=[color], linewidths=0.4,
+                              alpha=0.25, rasterized=True, zorder=1, gid="member_loops")
+        ax.add_collection(coll, autolim=False)
+        return coll
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    nx, ny = (int(c) for c in cells)
+    gx, gy = (phase - x0) * (nx / (x1 - x0)), (mag - y0) * (ny / (y1 - y0))  # in cells
+    # densify each segment to about one point per cell it crosses (at most 64), so the swept
+    # region has no gaps where the loops move fast (resonances)
+    dx, dy = np.diff(gx, axis=1).ravel(), np.diff(gy, axis=1).ravel()
+    n_sub = np.clip(np.ceil(np.maximum(np.abs(dx), np.abs(dy))), 1, 64).astype(np.intp)
+    seg = np.repeat(np.arange(n_sub.size), n_sub)
+    t = (np.arange(seg.size) - np.repeat(np.cumsum(n_sub) - n_sub, n_sub)) / n_sub[seg]
+    start_x, start_y = gx[:, :-1].ravel(), gy[:, :-1].ravel()
+    fx, fy = start_x[seg] + dx[seg] * t, start_y[seg] + dy[seg] * t
+    inside = (fx >= 0) & (fx < nx) & (fy >= 0) & (fy < ny)
+    hit = np.zeros(nx * ny, dtype=bool)
+    hit[fy[inside].astype(np.intp) * nx + fx[inside].astype(np.intp)] = True
+    hit = hit.reshape(ny, nx)
+    grown = hit.copy()  # grown by one cell: neighbouring members' loops close up into one region
+    grown[1:] |= hit[:-1]
+    grown[:-1] |= hit[1:]
+    grown[:, 1:] |= hit[:, :-1]
+    grown[:, :-1] |= hit[:, 1:]
+    rgba = np.zeros((ny, nx, 4))
+    rgba[..., :3] = matplotlib.colors.to_rgb(color)
+    rgba[..., 3] = 0.35 * grown
+    return ax.imshow(rgba, extent=(x0, x1, y0, y1), origin="lower", aspect="auto",
+                     interpolation="nearest", zorder=1, gid="member_envelope")
+
+
+def _nearest_index(values: np.ndarray, target: float, what: str) -> int:
+    k = int(np.argmin(np.abs(np.log(values / target))))
+    if not np.isclose(values[k], target, rtol=1e-6):
+        raise ValueError(f"{what}: {target:g} rad/s is not one of the frequencies "
+                         f"{np.array2string(values, precision=4, threshold=8)}")
+    return k
+
+
+def plot_nichols(
+    bounds: Bound | Sequence[Bound] | BoundSet, loop: control.LTI | np.ndarray, omega: np.ndarray, *,
+    frequencies: Sequence[float] | None = None, marks: Sequence[float] | None = None,
+    template: Template | None = None, template_omega: Sequence[float] = (),
+    members: np.ndarray | tuple[np.ndarray, np.ndarray] | None = None, members_style: str = "envelope",
+    mag_range_db: tuple[float, float] = (-60.0, 60.0), ax: Axes | None = None,
+    loop_label: str = "nominal loop L0",
+) -> tuple[Figure, Axes]:
+    """The QFT design chart: bounds, the nominal loop, templates on it and the family's loops.
+
+    Every Nichols chart of a design in the package is this one figure: the bounds at the chosen
+    frequencies as labelled curves (solid: the loop must lie on or above, dashed: on or below;
+    one colour per frequency, :func:`plot_bounds`), the nominal loop with the design
+    frequencies marked on it in the colour of their bound and labelled in rad/s
+    (:func:`plot_loop`, never clipped in phase), the loop templates ``L0(j omega) P/P0`` at
+    ``template_omega`` outlined around their nominal point on the loop, the loops of every
+    family member or the region they sweep (:func:`plot_member_loops`), the critical point and
+    labelled M-contours (:func:`add_nichols_grid`). The legend, outside the axes, explains the
+    symbols only (never one entry per frequency).
+
+    Parameters
+    ----------
+    bounds : Bound, sequence of Bound, or BoundSet
+        A BoundSet draws its per-frequency combined bounds.
+    loop : control.LTI or array_like
+        The nominal open loop ``L0 = G P0``, or its complex response on ``omega``.
+    omega : array_like
+        Frequencies of the loop curve, rad/s, ascending.
+    frequencies : sequence of float, optional
+        Draw only the bounds at these frequencies (rad/s; each must be a bound's frequency);
+        default every bound.
+    marks : sequence of float, optional
+        Frequencies marked on the loop, rad/s (default: those of the drawn bounds inside
+        ``omega``).
+    template : Template, optional
+        Plant template; its columns at ``template_omega`` are drawn as loop templates.
+    template_omega : sequence of float
+        Frequencies (rad/s, each one of ``template.omega``) of the drawn templates.
+    members : array_like or (array_like, array_like), optional
+        Complex ``(n_members, len(omega))``: every member's open loop ``G P_i`` on ``omega``; or
+        a pair ``(loops, member_omega)`` on its own ascending frequencies (rad/s).
+    members_style : {"envelope", "lines"}
+        The region the members' loops sweep, or one line per member (both rasterised).
+    mag_range_db : (float, float)
+        Magnitude view, dB.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into (default: a new figure with room for the legend).
+    loop_label : str
+        Legend entry of the nominal loop.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    ax : matplotlib.axes.Axes
+    """
+    items = _as_bounds(bounds)
+    if frequencies is not None:
+        if any(b.omega is None for b in items):
+            raise ValueError("frequencies: every bound needs its omega (Bound.with_omega) to be chosen by it")
+        have = np.array([b.omega for b in items], dtype=float)
+        items = [items[_nearest_index(have, float(f), "frequencies")] for f in frequencies]
+    if template is not None and not isinstance(template, Template):
+        raise TypeError(f"template must be a Template, got {type(template).__name__}")
+    if len(template_omega) and template is None:
+        raise ValueError("template_omega needs a template")
+    colors = _colors(len(items))
+    fig, ax = nichols_axes(ax)
+    plot_bounds(items, ax=ax, mag_range_db=mag_range_db, grid=False, colors=colors)
+    w, resp, phase, mag = _loop_nichols(loop, omega)
+    color_of = {b.omega: c for b, c in zip(items, colors) if b.omega is not None}
+    if marks is None:
+        marks = [f for f in color_of if w[0] <= f <= w[-1]]
+    marks = sorted(float(f) for f in marks)
+    mark_colors = [next((c for f0, c in color_of.items() if np.isclose(f, f0, rtol=1e-6)), "k")
+                   for f in marks]
+    plot_loop(resp, w, ax=ax, marks=marks, grid=False, label=loop_label, mark_colors=mark_colors)
+    handles = [Line2D([], [], color="0.3", ls="-", label="bound, solid: loop on or above"),
+               Line2D([], [], color="0.3", ls="--", label="bound, dashed: loop on or below"),
+               Line2D([], [], color="k", lw=1.5, label=loop_label),
+               Line2D([], [], ls="", marker="s", mfc="0.6", mec="k", ms=5,
+                      label="design frequencies on L0 (rad/s)")]
+    if members is not None:
+        z, wz = members if isinstance(members, tuple) else (members, w)
+        z = np.asarray(z, dtype=complex)
+        plot_member_loops(z, wz, ax, members_style, reference_phase=float(np.interp(
+            np.log(np.asarray(wz, dtype=float).ravel()[0]), np.log(w), phase)), color="C0")
+        what = " (region swept)" if members_style == "envelope" else ""
+        handles.append(Patch(color="C0", alpha=0.35, label=f"loops of {z.shape[0]} members{what}"))
+    for f in template_omega:
+        k = _nearest_index(template.omega, float(f), "template_omega")
+        _loop_template(ax, template, k, w, phase, mag,
+                       next((c for f0, c in color_of.items() if np.isclose(f, f0, rtol=1e-6)), "0.2"))
+    if len(template_omega):
+        handles.append(Patch(fc="0.85", ec="0.2", label="templates of L (colour of their ω)"))
+    add_nichols_grid(ax)
+    handles += [next(ln for ln in ax.lines if ln.get_gid() == "critical_point"),
+                Line2D([], [], color="0.6", lw=0.6, label="M-contours |L/(1+L)| (dB)")]
+    ax.legend(handles=handles, fontsize="small", **_OUTSIDE)
+    return fig, ax
+
+
+def _one_per_cell(ax: Axes, x: np.ndarray, y: np.ndarray, cells: int = 2000) -> np.ndarray:
+    """Indices of one point (the first) per cell of a grid 1/``cells`` of the view wide and high:
+    far below a pixel, so the outline of the kept points is the outline of all at the figure's
+    resolution (a dense template's near-coincident members cost the alpha shape nothing)."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    ix = np.floor(x * (cells / (x1 - x0))).astype(np.int64)
+    iy = np.floor(y * (cells / (y1 - y0))).astype(np.int64)
+    _, first = np.unique(ix * (8 * cells + 1) + iy, return_index=True)
+    return np.sort(first)
+
+
+def _loop_template(ax: Axes, template: Template, k: int, w: np.ndarray, phase: np.ndarray,
+                   mag: np.ndarray, color: object) -> None:
+    """The template of ``L = L0 P / P0`` at ``template.omega[k]``: outlined, filled lightly,
+    around its nominal point on the loop curve (the loop's Nichols point at that frequency)."""
+    f = template.omega[k]
+    if not w[0] <= f <= w[-1]:
+        raise ValueError(f"template_omega: {f:g} rad/s lies outside the loop's omega [{w[0]:g}, {w[-1]:g}]")
+    p0 = float(np.interp(np.log(f), np.log(w), phase))
+    m0 = float(np.interp(np.log(f), np.log(w), mag))
+    rel_mag = 20.0 * np.log10(np.abs(template.points[:, k] / template.nominal[k]))
+    rel_phase = template.relative_phase_deg[:, k]
+    keep = _one_per_cell(ax, rel_phase, rel_mag)
+    ring = keep[nichols_boundary(rel_phase[keep], rel_mag[keep])]
+    ring = np.r_[ring, ring[:1]]
+    x, y = p0 + rel_phase[ring], m0 + rel_mag[ring]
+    ax.fill(x, y, fc=matplotlib.colors.to_rgba(color, 0.18), ec=color, lw=1.2, zorder=3,
+            gid="loop_template")
+    ax.plot([p0], [m0], "o", mfc="white", mec=color, ms=5, zorder=4.6, gid="template_nominal")
 
 
 def legend_proxy(color: object, label: str) -> Line2D:

@@ -112,22 +112,26 @@ def fig5(p: Parameters | None = None, result: identification.GolubevResult | Non
     Returns
     -------
     matplotlib.figure.Figure
-        two axes (magnitude, phase), each with three filled envelopes and three lines
-        (exact nominal, exact box minimum and maximum).
+        two axes (magnitude, phase), each with the computed interval model's edges (two
+        dash-dotted lines), two filled bands (Eq. 11 as printed, the fitted models) and three
+        lines (exact nominal, exact box minimum and maximum).
     """
     p = paper() if p is None else p
     result = identification.golubev(p) if result is None else result
     w = DEFAULT_OMEGA if omega is None else numpy.asarray(omega, dtype=float)
     fig = Figure(figsize=(7, 6))
     mag, phase = bode_axes(fig, "|Y| (dB re 1 A/V)", "phase of Y (deg)")
-    for label, iv, color in (("computed interval model (Golubev procedure)", result.interval,
-                              "tab:blue"),
-                             ("Eq. (11) as printed", eq11(), "tab:orange")):
-        env = interval_envelope(iv, w)
-        mag.fill_between(w, _db(env["mag_lo"]), _db(env["mag_hi"]), color=color, alpha=0.35,
-                         label=label)
-        phase.fill_between(w, env["phase_lo"], env["phase_hi"], color=color, alpha=0.35,
-                           label=label)
+    # the computed interval model's envelope is wide: its edges only (a fill would hide the
+    # curves inside it); Eq. (11) as printed is a light band
+    env = interval_envelope(result.interval, w)
+    for ax, lo, hi in ((mag, _db(env["mag_lo"]), _db(env["mag_hi"])), (phase, env["phase_lo"], env["phase_hi"])):
+        ax.plot(w, lo, "-.", color="tab:blue", lw=1.2, label="computed interval model (Golubev procedure): edges")
+        ax.plot(w, hi, "-.", color="tab:blue", lw=1.2)
+    env = interval_envelope(eq11(), w)
+    mag.fill_between(w, _db(env["mag_lo"]), _db(env["mag_hi"]), color="tab:orange", alpha=0.3, lw=0,
+                     label="Eq. (11) as printed")
+    phase.fill_between(w, env["phase_lo"], env["phase_hi"], color="tab:orange", alpha=0.3, lw=0,
+                       label="Eq. (11) as printed")
     # the fitted third-order models themselves: the hull above contains them and much more
     fitted = IntervalTF.response(w, numpy.concatenate([result.coefficients[:, :3],
                                                        numpy.zeros((len(result.signals), 1))], 1),
@@ -145,9 +149,9 @@ def fig5(p: Parameters | None = None, result: identification.GolubevResult | Non
         ax.plot(w, f(nominal), "k-", label="Eq. (8), nominal")
         ax.plot(w, values.min(axis=0), "k:", label="Eq. (8), parameter box")
         ax.plot(w, values.max(axis=0), "k:")
-    mag.legend(loc="upper left", fontsize="small")
+    mag.legend(loc="lower right", fontsize="small")
     fig.suptitle("Interval third-order admittance vs the infinite-dimensional model (Fig. 5):\n"
-                 "the bands should cover the dotted box range", fontsize="medium")
+                 "an interval model is right where its band covers the dotted box range", fontsize="medium")
     return fig
 
 

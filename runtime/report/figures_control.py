@@ -29,6 +29,8 @@ __all__ = ["figures", "templates_figure", "nichols_figure", "step_figure",
 TEMPLATE_OMEGA = (0.1, 1.0, 2.0 * np.pi, 20.0, 30.0, 60.0, 100.0, 1e3)
 #: The Nichols figure shows the bound of every ``NICHOLS_EVERY``-th design frequency (8 of 120).
 NICHOLS_EVERY = 15
+#: Positions (in the shown frequencies) of the loop templates drawn on the Nichols figure.
+NICHOLS_TEMPLATES = (1, 3, 5)
 
 
 def _nichols_xy(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -87,29 +89,31 @@ def templates_figure(prob: ac.ControlProblem) -> Figure:
 
 
 def nichols_figure(prob: ac.ControlProblem, design: ac.Design, bset: Any = None) -> Figure:
-    """Bounds and the nominal loop ``G P0`` on the Nichols chart (Fig. 16).
+    """Bounds, the nominal loop ``G P0``, loop templates and the family's loops (Fig. 16).
 
-    Every :data:`NICHOLS_EVERY`-th design frequency's combined bound (solid: the loop must lie on or above, dashed:
-    on or below), the nominal loop with the design frequencies shown marked on it, the
-    critical point and a few M-contours.
+    :func:`trilayer.runtime.qft.plot_nichols` with every :data:`NICHOLS_EVERY`-th design
+    frequency's combined bound, the design frequencies marked on the loop, the loop templates at
+    :data:`NICHOLS_TEMPLATES` and the region swept by the loops of every member of the dense
+    sampling.
     """
     bset = ac.design_bounds(prob) if bset is None else bset
-    fig = Figure(figsize=(9, 6.5))
+    fig = Figure(figsize=(9.5, 6.5))
     ax = fig.subplots()
-    fig.subplots_adjust(left=0.08, right=0.72, bottom=0.09, top=0.89)
-    shown = set(bset.omega[::NICHOLS_EVERY])
-    show = [b for b in bset.combined if b.omega in shown]
-    qft.plot_bounds(show, ax=ax, mag_range_db=(-80.0, 120.0), grid=False)
-    w = np.geomspace(1e-3, 1e6, 3000)
-    loop = prob.nominal.response(w)[0] * design.controller.at_omega(w)
-    marks = sorted(b.omega for b in show if w[0] <= b.omega <= w[-1])
-    qft.plot_loop(loop, w, ax=ax, marks=marks, grid=False,
-                  label=f"nominal loop G P0 ({design.name})")
-    ax.set_ylim(-80, 120)
-    qft.add_nichols_grid(ax)
-    ax.set_title(f"{design.name}: QFT bounds at every {NICHOLS_EVERY}th design frequency and the nominal loop\n"
-                 "(at each marked frequency the loop must lie on the allowed side of that bound)",
-                 fontsize="medium")
+    fig.subplots_adjust(left=0.08, right=0.69, bottom=0.09, top=0.89)
+    shown = list(bset.omega[::NICHOLS_EVERY])
+    w = np.geomspace(1e-3, 1e6, 1500)
+    g = design.controller.at_omega(w)
+    loop = prob.nominal.response(w)[0] * g
+    tw = np.array([shown[i] for i in NICHOLS_TEMPLATES])
+    template = qft.response_template(prob.design_family.response(tw), prob.nominal.response(tw)[0], tw)
+    wm = w[::4]  # the family's loops on a coarser grid (densified per raster cell when drawn)
+    members = prob.family.response(wm) * g[::4]
+    qft.plot_nichols(bset, loop, w, frequencies=shown, template=template, template_omega=tw,
+                     members=(members, wm), mag_range_db=(-80.0, 120.0), ax=ax,
+                     loop_label=f"nominal loop G P0 ({design.name})")
+    ax.set_title(f"{design.name}: bounds at every {NICHOLS_EVERY}th design frequency, the nominal loop "
+                 "and the family\n(each coloured square must lie on the allowed side of the bound "
+                 "of its colour)", fontsize="medium")
     return fig
 
 

@@ -15,7 +15,7 @@ from trilayer.runtime.report.axes import bode_axes
 from trilayer.runtime.model import fem, plant
 from trilayer.runtime.model.params import Parameters
 
-__all__ = ["mode_shapes", "bode_voltage_to_tip", "bode_tip_masses"]
+__all__ = ["mode_shapes", "bode_voltage_to_tip", "bode_tip_masses", "fig10_admittances"]
 
 _DEFAULT_OMEGA = numpy.logspace(-2, 4.5, 600)
 
@@ -65,6 +65,28 @@ def mode_shapes(p: Parameters, n_modes: int = 5, n_elements: int = 6,
     return fig
 
 
+def fig10_admittances(p: Parameters, golubev: Any) -> tuple[tuple[str, Any], ...]:
+    """The admittances Fig. 10 compares, with their legend entries.
+
+    Parameters
+    ----------
+    p : Parameters
+    golubev : GolubevResult
+        the computed interval model (:func:`trilayer.runtime.model.identification.golubev`).
+
+    Returns
+    -------
+    tuple of (label, admittance)
+        the exact Eq. (8), the 3-term series Eq. (10) and the midpoint of the computed interval
+        third-order model.
+    """
+    from trilayer.runtime.model import admittance
+
+    return (("exact admittance, Eq. (8)", "exact"),
+            ("3-term series, Eq. (10)", admittance.series(p, 3)),
+            ("third-order interval model (computed), midpoint", golubev.interval.nominal()))
+
+
 def bode_voltage_to_tip(p: Parameters, omega: Sequence[float] | None = None,
                         admittances: Sequence[Any] = ("exact",), tip_mass: float = 0.0,
                         n_elements: int = 6) -> Figure:
@@ -76,7 +98,8 @@ def bode_voltage_to_tip(p: Parameters, omega: Sequence[float] | None = None,
     omega : array_like, optional
         rad/s (default 1e-2 .. 10^4.5).
     admittances : sequence, optional
-        admittances to compare: ``"exact"`` and/or ``control.TransferFunction`` objects.
+        admittances to compare: ``"exact"`` and/or ``control.TransferFunction`` objects, each
+        optionally as a ``(label, admittance)`` pair (the legend entry).
     tip_mass : float, optional
         kg.
     n_elements : int, optional
@@ -88,11 +111,13 @@ def bode_voltage_to_tip(p: Parameters, omega: Sequence[float] | None = None,
     w = _DEFAULT_OMEGA if omega is None else numpy.asarray(omega, dtype=float)
     fig = Figure(figsize=(6.4, 5.6))
     mag, phase = bode_axes(fig, "|tip displacement / V| (dB re 1 mm/V)", "phase (deg)")
-    for k, Y in enumerate(admittances):
+    for k, item in enumerate(admittances):
+        label, Y = item if isinstance(item, tuple) else (None, item)
         act = plant.actuator(p, tip_mass=tip_mass, admittance=Y, n_elements=n_elements,
                              units="mm")
-        label = ("exact admittance (Eq. 8)" if isinstance(Y, str)
-                 else f"rational admittance {k + 1} (order {len(act.family.den[0]) - 1})")
+        if label is None:
+            label = ("exact admittance (Eq. 8)" if isinstance(Y, str)
+                     else f"rational admittance of order {len(Y.den[0][0]) - 1}")
         _plot_bode(mag, phase, w, act.response(w), label)
     mag.set_title(f"Voltage to tip displacement (tip mass {1e6 * tip_mass:g} mg):\nthe models agree "
                   "up to the first resonance", fontsize="medium")

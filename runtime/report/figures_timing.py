@@ -83,7 +83,7 @@ def figure_builders(inputs: Mapping[str, Any]) -> dict[str, Callable[[], Any]]:
         "fig05_interval_admittance": lambda: fa.fig5(p, golubev),
         "fig09_mode_shapes": lambda: fm.mode_shapes(p),
         "fig10_voltage_to_tip": lambda: fm.bode_voltage_to_tip(
-            p, admittances=("exact", admittance.series(p, 3), golubev.interval.nominal())),
+            p, admittances=fm.fig10_admittances(p, golubev)),
         "fig12_tip_masses": lambda: fm.bode_tip_masses(p),
         "control_templates": lambda: fc.templates_figure(prob),
     }

@@ -165,10 +165,10 @@ def fem_section(report: Report, p: Parameters, golubev: identification.GolubevRe
     report.figure("fig09_mode_shapes", figures_mechanics.mode_shapes(p),
                   "Fig. 9 equivalent: the first five mode shapes (six Hermite elements)")
     report.figure("fig10_voltage_to_tip", figures_mechanics.bode_voltage_to_tip(
-        p, admittances=("exact", admittance.series(p, 3), golubev.interval.nominal())),
+        p, admittances=figures_mechanics.fig10_admittances(p, golubev)),
         "Fig. 10 equivalent: voltage to tip displacement (mm/V) with the exact admittance, the "
-        "3-term series (rational admittance 2) and the midpoint of the computed interval model "
-        "(rational admittance 3)")
+        "3-term series and the midpoint of the computed interval model. Look at where the curves "
+        "part: the rational admittances follow the exact one up to the first resonance peak.")
     report.figure("fig12_tip_masses", figures_mechanics.bode_tip_masses(p),
                   "Fig. 12 equivalent: voltage to tip displacement for tip masses 0, 10, 30, 40 mg")
 
