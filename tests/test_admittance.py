@@ -342,9 +342,16 @@ def test_fig4_and_fig5(golubev_result, tmp_path):
     omega = numpy.logspace(-2, 4, 60)
     fig = F.fig5(P, golubev_result, omega)
     mag, phase = fig.axes
-    assert len(mag.lines) == len(phase.lines) == 3
-    assert sum(isinstance(c, PolyCollection) for c in mag.collections) == 3
+    # the computed interval model as two edge lines (a fill hid the curves), two bands
+    assert len(mag.lines) == len(phase.lines) == 5
+    assert sum(isinstance(c, PolyCollection) for c in mag.collections) == 2
     env = F.interval_envelope(golubev_result.interval, omega)
+    # the exact envelope equals the extremes over a dense sampling of the value set's boundary
+    points, _ = golubev_result.interval.value_set(omega, 64)
+    numpy.testing.assert_allclose(env["mag_hi"], numpy.abs(points).max(axis=0), rtol=1e-12)
+    numpy.testing.assert_allclose(env["mag_lo"], numpy.abs(points).min(axis=0), rtol=1e-12)
+    numpy.testing.assert_allclose(env["phase_hi"], numpy.degrees(numpy.angle(points)).max(axis=0), atol=1e-9)
+    numpy.testing.assert_allclose(env["phase_lo"], numpy.degrees(numpy.angle(points)).min(axis=0), atol=1e-9)
     assert numpy.all(env["mag_lo"] <= env["mag_hi"]) and numpy.all(env["mag_lo"] > 0)
     # every fitted member lies inside the envelope of the hull
     for coef in golubev_result.coefficients[:4]:

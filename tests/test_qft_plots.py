@@ -35,6 +35,20 @@ def close_figures():
     plt.close("all")
 
 
+def _assert_no_label_overlap(ax):
+    """No two labels written by the package on ``ax`` overlap (measured by the renderer)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(ax.figure).draw()
+    renderer = ax.figure.canvas.get_renderer()
+    boxes = [t.get_window_extent(renderer) for t in ax.texts
+             if t.get_gid() in ("bound_label", "m_label", "loop_mark")]
+    assert boxes
+    for i, a in enumerate(boxes):
+        for b in boxes[:i]:
+            assert not a.overlaps(b), (a, b)
+
+
 def _unit(label):
     """The unit in parentheses at the end of an axis label, or None."""
     return label[label.rindex("(") + 1:-1] if label.endswith(")") and "(" in label else None
@@ -89,8 +103,8 @@ def test_plot_bounds_draws_the_bound_edges(template):
     b = bound(template.points[:, 2], template.nominal[2], "stability", 1.2, PHASES).with_omega(10.0)
     fig, ax = nc.plot_bounds(b, mag_range_db=(-30, 30), grid=False)
     handles = ax.get_legend().legend_handles
-    assert [h.get_label() for h in handles] == ["ω = 10 rad/s", "solid: loop on or above",
-                                                "dashed: loop on or below"]
+    # the legend explains the line styles only: the frequency is written at the curve
+    assert [h.get_label() for h in handles] == ["solid: loop on or above", "dashed: loop on or below"]
     assert ax.get_legend()._loc != 0
     # the label is written at the curve, with its unit
     assert [t.get_text() for t in ax.texts if t.get_gid() == "bound_label"] == ["ω = 10 rad/s"]
@@ -112,10 +126,13 @@ def test_plot_bounds_draws_the_bound_edges(template):
     n_fin = np.isfinite(lo).sum(axis=1)
     expected = int(np.sum(np.minimum(n_fin[:-1], n_fin[1:]) * (n_fin[:-1] == n_fin[1:])))
     assert len(above.get_segments()) == expected
-    # a BoundSet draws its combined bounds, one legend entry each (plus the two line styles)
+    # a BoundSet draws its combined bounds, each labelled at its curve, never one legend entry each
     bs = bounds(template, template.nominal, [sp.robust_stability(1.2), sp.output_disturbance(0.5, band=(0, 5))], OMEGA, PHASES)
     fig, ax = nc.plot_bounds(bs)
-    assert len(ax.get_legend().legend_handles) == OMEGA.size + 2
+    assert len(ax.get_legend().legend_handles) == 2
+    assert sorted(t.get_text() for t in ax.texts if t.get_gid() == "bound_label") == \
+        sorted(f"ω = {w:.3g} rad/s" for w in OMEGA)
+    _assert_no_label_overlap(ax)
     assert sum(c.get_gid() == "bound_above" for c in ax.collections) == OMEGA.size
     with pytest.raises(TypeError):
         nc.plot_bounds([1, 2])
@@ -131,7 +148,7 @@ def test_plot_loop_with_marks_on_bounds(template):
     fig, ax2 = nc.plot_loop(loop, w, ax=ax, marks=OMEGA)
     assert ax2 is ax
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert labels == ["ω = 2 rad/s", "solid: loop on or above", "dashed: loop on or below",
+    assert labels == ["solid: loop on or above", "dashed: loop on or below",
                       "nominal loop L0", "marked frequencies", "critical point (-180 deg, 0 dB)"]
     assert ax.get_legend()._loc != 0
     curve = next(ln for ln in ax.lines if ln.get_label() == "nominal loop L0")
@@ -172,3 +189,100 @@ def test_plot_loop_widens_the_phase_view_past_zero():
     np.testing.assert_allclose(offset[..., 0], np.broadcast_to(shift[:, None, None], offset.shape[:-1]))
     np.testing.assert_allclose(shift / 360.0, np.round(shift / 360.0))
     assert 0.0 in shift and (after[..., 0].max() >= 40.0)
+
+
+def _design_example(template):
+    loop = control.tf([300.0, 600.0], [1.0, 30.0, 0.0]) * control.tf(5.5, [1, 28, 75])
+    specs = [sp.robust_stability(1.2), sp.output_disturbance(0.5, band=(0, 5))]
+    return loop, bounds(template, template.nominal, specs, OMEGA, PHASES)
+
+
+def test_plot_nichols_design_chart(template):
+    loop, bs = _design_example(template)
+    w = np.logspace(-2, 3, 400)
+    p0 = np.squeeze(control.tf(1.0, 1.0)(1j * w))
+    members = np.asarray(loop(1j * w)).ravel()[None, :] * np.array([0.5, 1.0, 2.0])[:, None]
+    fig, ax = nc.plot_nichols(bs, loop, w, frequencies=[2.0, 10.0], template=template,
+                              template_omega=[2.0], members=members)
+    # the chosen bounds only, each labelled at its curve, in its own colour
+    assert sorted(t.get_text() for t in ax.texts if t.get_gid() == "bound_label") == \
+        ["ω = 10 rad/s", "ω = 2 rad/s"]
+    above = [c for c in ax.collections if c.get_gid() == "bound_above"]
+    assert len(above) == 2
+    # the marks on the loop are the chosen frequencies, coloured like their bound, with units
+    marks = next(c for c in ax.collections if c.get_gid() == "loop_marks")
+    np.testing.assert_allclose(marks.get_facecolors(), [c.get_edgecolor()[0] for c in above])
+    resp = np.asarray(loop(1j * np.array([2.0, 10.0]))).ravel()
+    np.testing.assert_allclose(marks.get_offsets()[:, 1], 20 * np.log10(np.abs(resp)), rtol=1e-3)
+    assert {t.get_text() for t in ax.texts if t.get_gid() == "loop_mark"} <= {"2 rad/s", "10 rad/s"}
+    # the loop template at 2 rad/s: the template's outline moved onto the loop point
+    (tpl,) = [p for p in ax.patches if p.get_gid() == "loop_template"]
+    k = 1
+    xy = tpl.get_xy()
+    l0 = complex(np.asarray(loop(2j)).ravel()[0])
+    phase0 = np.interp(np.log(2.0), np.log(w), next(
+        ln for ln in ax.lines if ln.get_label() == "nominal loop L0").get_xdata())
+    # every outline vertex is a member: L0 P_i / P0 at 2 rad/s in Nichols coordinates
+    rel = template.points[:, k] / template.nominal[k]
+    pts = np.column_stack([phase0 + template.relative_phase_deg[:, k], 20 * np.log10(np.abs(l0 * rel))])
+    d = np.min(np.abs(xy[:, None, :] - pts[None, :, :]).sum(-1), axis=1)
+    assert d.max() < 1e-3
+    # the members: one image of the region their loops sweep, and the symbols-only legend
+    assert sum(i.get_gid() == "member_envelope" for i in ax.images) == 1
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "loops of 3 members (region swept)" in labels and len(labels) <= 9
+    assert not any(lab.startswith("ω =") for lab in labels)
+    # the loop is not clipped, the critical point is marked, the labels do not overlap
+    curve = next(ln for ln in ax.lines if ln.get_label() == "nominal loop L0")
+    seen = (curve.get_ydata() >= ax.get_ylim()[0]) & (curve.get_ydata() <= ax.get_ylim()[1])
+    assert ax.get_xlim()[0] <= curve.get_xdata()[seen].min() and curve.get_xdata()[seen].max() <= ax.get_xlim()[1]
+    assert any(ln.get_gid() == "critical_point" for ln in ax.lines)
+    _assert_no_label_overlap(ax)
+    with pytest.raises(ValueError, match="frequencies"):
+        nc.plot_nichols(bs, loop, w, frequencies=[3.0])
+    with pytest.raises(ValueError, match="template_omega"):
+        nc.plot_nichols(bs, loop, w, template=template, template_omega=[3.0])
+    with pytest.raises(TypeError, match="template"):
+        nc.plot_nichols(bs, loop, w, template="t", template_omega=[2.0])
+    del p0
+
+
+def test_member_loops_region_is_the_cells_the_loops_cross():
+    fig, ax = nc.nichols_axes()
+    ax.set_xlim(-200, 0)
+    ax.set_ylim(-20, 20)
+    w = np.logspace(-1, 1, 50)
+    # two straight Nichols paths: constant phase -90 deg, magnitude from 20 dB to -20 dB
+    z = np.vstack([10 ** (np.linspace(1, -1, 50)) * np.exp(-0.5j * np.pi),
+                   10 ** (np.linspace(1, -1, 50)) * np.exp(-1j * np.deg2rad(150))])
+    img = nc.plot_member_loops(z, w, ax, cells=(200, 40))
+    alpha = img.get_array()[..., 3] > 0
+    cols = np.flatnonzero(alpha.any(axis=0))
+    # phase -90 deg is column 110 of 200 over (-200, 0); -150 deg is column 50 (grown by one cell)
+    assert set(cols) == {49, 50, 51, 109, 110, 111}
+    assert alpha[:, 110].all()  # densified: no gap along the 40-dB path
+    lines = nc.plot_member_loops(z, w, ax, style="lines")
+    assert lines.get_rasterized() and len(lines.get_segments()) == 2
+    with pytest.raises(ValueError, match="members"):
+        nc.plot_member_loops(z[:, :3], w, ax)
+    with pytest.raises(ValueError, match="style"):
+        nc.plot_member_loops(z, w, ax, style="dots")
+
+
+def test_place_label_never_overlaps_and_skips_when_full():
+    fig, ax = nc.nichols_axes()
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    spot = np.array([[0.5, 0.5]])
+    assert nc.place_label(ax, spot, "first label", gid="t")
+    placed = [nc.place_label(ax, spot, "same spot", gid="t") for _ in range(4)]
+    assert placed == [True, True, True, False]  # the four corners, then no room
+    assert nc.place_label(ax, spot, "forced", gid="t", force=True)
+    texts = [t for t in ax.texts if t.get_gid() == "t"]
+    assert len(texts) == 5
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig).draw()
+    r = fig.canvas.get_renderer()
+    boxes = [t.get_window_extent(r) for t in texts[:4]]
+    assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[:i])

@@ -867,7 +867,7 @@ def plot_time_family(response: FamilyTimeResponse, signal: str = "output", lower
     ax.set_xlabel("time (s)")
     ax.set_ylabel(ylabel or f"{signal} (plant units)")
     if title:
-        ax.set_title(title)
+        ax.set_title(title, y=1.0, pad=4)
     ax.grid(True, alpha=0.3)
     if legend_loc is not None:
         ax.legend(loc=legend_loc, fontsize="small")
@@ -927,7 +927,7 @@ def plot_frequency_check(check: FrequencyCheck, ax: Any = None, max_members: int
     ax.xaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))  # 2 and 5 per decade: lighter
     ax.set_xlabel("frequency ω (rad/s)")
     ax.set_ylabel(f"{check.formula} (dB)")
-    ax.set_title(check.label)
+    ax.set_title(check.label, y=1.0, pad=4)
     ax.grid(True, which="both", alpha=0.3)
     if legend_loc is not None:
         ax.legend(loc=legend_loc, fontsize="small")

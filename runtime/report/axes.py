@@ -1,13 +1,38 @@
-"""Axes shared by the report's figures: the Bode pair of the admittance and plant figures."""
+"""Axes shared by the report's figures: the Bode pair of the admittance and plant figures, and
+the lean tick rule every report figure ends with."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from matplotlib.figure import Figure
-from matplotlib.ticker import LogLocator
+from matplotlib.ticker import LogLocator, MaxNLocator
 
-__all__ = ["bode_axes"]
+__all__ = ["bode_axes", "lean_ticks"]
+
+#: Most major ticks on a linear axis of a report figure (each tick is several artists; the
+#: ticks are most of a figure's rendering time).
+MAX_TICKS = 6
+
+
+def lean_ticks(fig: Figure) -> Figure:
+    """At most :data:`MAX_TICKS` major ticks on every linear axis of ``fig`` (log axes keep
+    their decades).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``fig``, for chaining.
+    """
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if axis.get_scale() == "linear":
+                axis.set_major_locator(MaxNLocator(MAX_TICKS, steps=[1, 2, 2.5, 5, 10]))
+    return fig
 
 
 def bode_axes(fig: Figure, magnitude_label: str, phase_label: str) -> tuple[Any, Any]:

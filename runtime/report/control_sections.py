@@ -105,12 +105,16 @@ def control_section(report: Report, control: ControlResults) -> None:
     _test_signals(report, evaluations)
     _distributed(report, control.distributed)
     if control.figures is not None:
+        from trilayer.runtime.report.figures_control import caption as look_at
+
         for name in _side_by_side(control.figures, designs):
             caption = _figure_caption(name, control.figures[name])
             design = next((d for d in designs if name.startswith(f"{d}_")), None)
             if design is not None and not caption.startswith(design):
                 caption = f"{design}: {caption}"
-            report.figure(f"control_{name}", control.figures[name], caption)
+            caption = " ".join(caption.split())
+            report.figure(f"control_{name}", control.figures[name],
+                          f"{caption.rstrip('.')}. {look_at(name)}".strip())
     report.json("design", ac.design_json(prob, designs["automatic"], evaluations["automatic"]))
     report.text("design.json holds the automatic design: controller G (V/mm) and prefilter F as "
                 "zeros, poles and gain (control.zpk(zeros, poles, gain)), the problem it was designed "

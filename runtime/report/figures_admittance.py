@@ -13,7 +13,7 @@ from typing import Any, Sequence
 import numpy
 from matplotlib.figure import Figure
 
-from trilayer.runtime.report.axes import bode_axes
+from trilayer.runtime.report.axes import bode_axes, lean_ticks
 from trilayer.runtime.model import admittance, identification
 from trilayer.runtime.model.params import Parameters, paper
 from trilayer.runtime.paper.tables import eq11
@@ -60,35 +60,59 @@ def fig4(p: Parameters | None = None, n_terms: Sequence[int] = (2, 3, 4),
     mag.legend(loc="upper left", fontsize="small")
     fig.suptitle("Admittance: infinite-dimensional model vs series truncations (Fig. 4);\n"
                  "the truncations part from it at high frequency", fontsize="medium")
-    return fig
+    return lean_ticks(fig)
 
 
-def interval_envelope(interval: IntervalTF, omega: Any, n_edge: int = 8
-                      ) -> dict[str, numpy.ndarray]:
-    """Bode envelope of an interval transfer function from its exact value sets.
+def _rectangle_ranges(corners: numpy.ndarray) -> tuple[numpy.ndarray, ...]:
+    """Modulus and argument ranges of axis-parallel rectangles (corners (4, n)) that do not
+    contain the origin: min |z| (distance to the rectangle), max |z| (a corner), and the
+    argument range (radians) as the corners' arguments around the centre's."""
+    re_lo, re_hi = corners[0].real, corners[2].real
+    im_lo, im_hi = corners[0].imag, corners[2].imag
+    near = numpy.hypot(numpy.clip(0.0, re_lo, re_hi), numpy.clip(0.0, im_lo, im_hi))
+    far = numpy.abs(corners).max(axis=0)
+    centre = corners.mean(axis=0)
+    rel = numpy.angle(corners / centre)
+    mid = numpy.angle(centre)
+    return near, far, mid + rel.min(axis=0), mid + rel.max(axis=0)
 
-    The extreme magnitude and phase over the family at each frequency are attained on the
-    boundary of the value set, which :meth:`IntervalTF.value_set` samples (every sampled point
-    is a member), so this is the envelope up to the edge sampling ``n_edge``.
+
+def interval_envelope(interval: IntervalTF, omega: Any) -> dict[str, numpy.ndarray]:
+    """Exact Bode envelope of an interval transfer function.
+
+    Numerator and denominator take their values independently in their Kharitonov rectangles
+    ``R_N``, ``R_D`` (:meth:`IntervalTF.rectangles`), so at each frequency ``|N/D|`` ranges over
+    ``[min|R_N| / max|R_D|, max|R_N| / min|R_D|]`` and ``arg(N/D)`` over
+    ``[min arg R_N - max arg R_D, max arg R_N - min arg R_D]``; the extremes of a rectangle are
+    its distance to the origin, a corner's modulus, and its corners' arguments.
 
     Parameters
     ----------
     interval : IntervalTF
     omega : array_like, shape (n_omega,)
         rad/s, ``>= 0``.
-    n_edge : int
-        samples per value-set rectangle edge.
 
     Returns
     -------
     dict
         ``mag_lo``, ``mag_hi`` (A/V) and ``phase_lo``, ``phase_hi`` (deg), shape (n_omega,).
+
+    Raises
+    ------
+    ValueError
+        Where a rectangle contains the origin (the numerator can vanish: no phase envelope;
+        the denominator can vanish: members with poles on the imaginary axis).
     """
-    points, _ = interval.value_set(numpy.asarray(omega, dtype=float), n_edge)
-    magnitude = numpy.abs(points)
-    phase = numpy.degrees(numpy.angle(points))  # the admittance phase stays inside (-180, 180)
-    return {"mag_lo": magnitude.min(axis=0), "mag_hi": magnitude.max(axis=0),
-            "phase_lo": phase.min(axis=0), "phase_hi": phase.max(axis=0)}
+    num, den = interval.rectangles(numpy.asarray(omega, dtype=float))
+    n_near, n_far, n_lo, n_hi = _rectangle_ranges(num)
+    d_near, d_far, d_lo, d_hi = _rectangle_ranges(den)
+    if numpy.any(n_near == 0) or numpy.any(d_near == 0):
+        raise ValueError("interval: a numerator or denominator value set contains 0 at some omega; "
+                         "its Bode envelope is unbounded there")
+    phase_lo, phase_hi = numpy.degrees(n_lo - d_hi), numpy.degrees(n_hi - d_lo)
+    shift = 360.0 * numpy.round((phase_lo + phase_hi) / 720.0)  # the midpoint in [-180, 180]
+    return {"mag_lo": n_near / d_far, "mag_hi": n_far / d_near,
+            "phase_lo": phase_lo - shift, "phase_hi": phase_hi - shift}
 
 
 def fig5(p: Parameters | None = None, result: identification.GolubevResult | None = None,
@@ -152,7 +176,7 @@ def fig5(p: Parameters | None = None, result: identification.GolubevResult | Non
     mag.legend(loc="lower right", fontsize="small")
     fig.suptitle("Interval third-order admittance vs the infinite-dimensional model (Fig. 5):\n"
                  "an interval model is right where its band covers the dotted box range", fontsize="medium")
-    return fig
+    return lean_ticks(fig)
 
 
 def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 150) -> pathlib.Path:

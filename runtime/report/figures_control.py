@@ -20,8 +20,9 @@ from matplotlib.patches import Patch
 
 from trilayer.runtime.paper import actuator_control as ac
 from trilayer.runtime import qft
+from trilayer.runtime.report.axes import lean_ticks
 
-__all__ = ["figures", "templates_figure", "nichols_figure", "step_figure",
+__all__ = ["figures", "caption", "CAPTIONS", "templates_figure", "nichols_figure", "step_figure",
            "tracking_frequency_figure", "disturbance_figure", "disturbance_effort_figure",
            "signal_figure"]
 
@@ -31,6 +32,45 @@ TEMPLATE_OMEGA = (0.1, 1.0, 2.0 * np.pi, 20.0, 30.0, 60.0, 100.0, 1e3)
 NICHOLS_EVERY = 15
 #: Positions (in the shown frequencies) of the loop templates drawn on the Nichols figure.
 NICHOLS_TEMPLATES = (1, 3, 5)
+
+
+#: What to look at in each kind of figure (the report's captions end with it).
+CAPTIONS = {
+    "templates": "Look at how each template's size and shape change with frequency: the plant "
+                 "uncertainty the loop must tolerate there (outline of every member, + the nominal).",
+    "nichols": "Look at each coloured square on the nominal loop: it must lie on the allowed side "
+               "of the bound of its colour (on or above a solid curve, on or below a dashed one). "
+               "The shaded region is where the loops of all members go; the outlined templates show "
+               "the family around the nominal at three design frequencies.",
+    "step": "Look at whether the shaded range of all members and the worst member (red) stay "
+            "inside the dashed tolerance.",
+    "tracking_frequency": "Look at whether the shaded range of |F T| over the family stays between "
+                          "B_L (dotted) and B_U (dashed); x marks the worst member's worst point.",
+    "input_disturbance": "Look at how much smaller the controlled range (left, blue) is than the "
+                         "uncontrolled one (orange); the right panel zooms on the controlled response.",
+    "disturbance_effort": "Look at the peak control voltage: what the amplifier must deliver to reject "
+                          "the disturbance.",
+    "sines": "Look at the tracking error (top right), then at the voltage and current the actuator "
+             "needs for it (bottom).",
+    "square": "Look at the tracking error at each edge of the square wave (top right), then at the "
+              "voltage and current peaks at the edges (bottom).",
+}
+
+
+def caption(name: str) -> str:
+    """The "what to look at" sentence of a figure named as by :func:`figures`.
+
+    Parameters
+    ----------
+    name : str
+        ``templates`` or ``<design>_<kind>``.
+
+    Returns
+    -------
+    str
+        empty when the kind has none.
+    """
+    return next((text for kind, text in CAPTIONS.items() if name == kind or name.endswith(f"_{kind}")), "")
 
 
 def _nichols_xy(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -81,11 +121,11 @@ def templates_figure(prob: ac.ControlProblem) -> Figure:
     ax.set_xlabel("open-loop phase (deg)")
     ax.set_ylabel("plant magnitude |P| (dB re 1 mm/V)")
     ax.set_title(f"Plant templates: outlines of {prob.design_family.n_plants} members (Eq. 11 "
-                 "vertices x tip masses 0..30 mg)\nper frequency; + nominal", fontsize="medium")
+                 "vertices x tip masses 0..30 mg)\nper frequency; + nominal", fontsize="medium", y=1.0, pad=4)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small", title="template at", loc="upper left", bbox_to_anchor=(1.02, 1.0),
               borderaxespad=0.0)
-    return fig
+    return lean_ticks(fig)
 
 
 def nichols_figure(prob: ac.ControlProblem, design: ac.Design, bset: Any = None) -> Figure:
@@ -113,18 +153,18 @@ def nichols_figure(prob: ac.ControlProblem, design: ac.Design, bset: Any = None)
                      loop_label=f"nominal loop G P0 ({design.name})")
     ax.set_title(f"{design.name}: bounds at every {NICHOLS_EVERY}th design frequency, the nominal loop "
                  "and the family\n(each coloured square must lie on the allowed side of the bound "
-                 "of its colour)", fontsize="medium")
-    return fig
+                 "of its colour)", fontsize="medium", y=1.0, pad=4)
+    return lean_ticks(fig)
 
 
 def step_figure(prob: ac.ControlProblem, ev: ac.Evaluation) -> Figure:
     """Unit step responses of the family: range, worst member and tolerance (Fig. 17)."""
     res = ev.check.responses["step"]
     lower, upper = qft.step_envelope(res.time, prob.step_spec)
-    return qft.plot_time_family(res, "output", lower, upper, ylabel="tip displacement y (mm)",
+    return lean_ticks(qft.plot_time_family(res, "output", lower, upper, ylabel="tip displacement y (mm)",
                                 title=f"{ev.design.name}: 1 mm step, range of all "
                                       f"{res.output.shape[0]} members against the tolerance",
-                                legend_loc=_right_corner(res.output))
+                                legend_loc=_right_corner(res.output)))
 
 
 def tracking_frequency_figure(prob: ac.ControlProblem, ev: ac.Evaluation) -> Figure:
@@ -136,9 +176,9 @@ def tracking_frequency_figure(prob: ac.ControlProblem, ev: ac.Evaluation) -> Fig
     fig = qft.plot_frequency_check(ev.tracking, nominal=nominal, legend_loc="lower left")
     ax = fig.axes[0]
     ax.set_ylabel("|F L/(1+L)| (dB)")
-    ax.set_title(f"{d.name}: closed-loop tracking response with prefilter against B_L and B_U")
+    ax.set_title(f"{d.name}: closed-loop tracking response with prefilter against B_L and B_U", y=1.0, pad=4)
     ax.set_ylim(-60, 10)
-    return fig
+    return lean_ticks(fig)
 
 
 def _right_corner(data: np.ndarray) -> str:
@@ -170,23 +210,23 @@ def disturbance_figure(ev: ac.Evaluation) -> Figure:
     _band(ax, ctl, "C0", f"controlled ({ev.design.name}): range of {m} members")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("tip displacement y (mm)")
-    ax.set_title("1 V step at the plant input: feedback shrinks the deflection")
+    ax.set_title("1 V step at the plant input: feedback shrinks the deflection", y=1.0, pad=4)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper left", fontsize="small")
     qft.plot_time_family(ctl, "output", ax=zoom, ylabel="tip displacement y (mm)",
                          title=f"controlled ({ev.design.name}), zoomed",
                          legend_loc=_right_corner(ctl.output))
-    return fig
+    return lean_ticks(fig)
 
 
 def disturbance_effort_figure(ev: ac.Evaluation) -> Figure:
     """Control voltage after the input-disturbance step (Fig. 21)."""
     res = ev.check.responses["input_disturbance_step"]
-    return qft.plot_time_family(res, "control",
+    return lean_ticks(qft.plot_time_family(res, "control",
                                 ylabel="control voltage u (V)",
                                 title=f"{ev.design.name}: control effort after a 1 V input "
                                       "disturbance step\n(range and largest member)",
-                                legend_loc=_right_corner(res.control))
+                                legend_loc=_right_corner(res.control)))
 
 
 def signal_figure(ev: ac.Evaluation, name: str, reference: Any, title: str) -> Figure:
@@ -203,7 +243,7 @@ def signal_figure(ev: ac.Evaluation, name: str, reference: Any, title: str) -> F
     for ax, (signal, text, ylabel) in zip(axes.flat, panels):
         qft.plot_time_family(res, signal, ax=ax, ylabel=ylabel, legend_loc=None)
         worst = next(ln for ln in ax.lines if ln.get_gid() == "worst_member")
-        ax.set_title(f"{text}; red: {worst.get_label()}", fontsize="medium")
+        ax.set_title(f"{text}; red: {worst.get_label()}", fontsize="medium", y=1.0, pad=4)
     axes[0, 0].plot(t, reference(t), "k-", lw=1.0, label="reference r")
     axes[0, 0].set_xlabel("")
     axes[0, 1].set_xlabel("")
@@ -213,7 +253,7 @@ def signal_figure(ev: ac.Evaluation, name: str, reference: Any, title: str) -> F
                         Line2D([], [], color="k", label="reference r")],
                loc="lower center", ncol=3, fontsize="small", frameon=False)
     fig.suptitle(f"{ev.design.name}: {title}, range of all {res.output.shape[0]} members")
-    return fig
+    return lean_ticks(fig)
 
 
 def figures(prob: ac.ControlProblem, designs: Mapping[str, ac.Design] | None,

@@ -11,7 +11,7 @@ from typing import Any, Sequence
 import numpy
 from matplotlib.figure import Figure
 
-from trilayer.runtime.report.axes import bode_axes
+from trilayer.runtime.report.axes import bode_axes, lean_ticks
 from trilayer.runtime.model import fem, plant
 from trilayer.runtime.model.params import Parameters
 
@@ -60,9 +60,9 @@ def mode_shapes(p: Parameters, n_modes: int = 5, n_elements: int = 6,
     ax.set_xlabel("position along the actuator x (mm)")
     ax.set_ylabel("deflection / its maximum (-)")
     ax.set_title(f"First {n_modes} mode shapes ({n_elements} Hermite elements): mode j has j - 1 "
-                 "nodes", fontsize="medium")
+                 "nodes", fontsize="medium", y=1.0, pad=4)
     ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
-    return fig
+    return lean_ticks(fig)
 
 
 def fig10_admittances(p: Parameters, golubev: Any) -> tuple[tuple[str, Any], ...]:
@@ -120,9 +120,9 @@ def bode_voltage_to_tip(p: Parameters, omega: Sequence[float] | None = None,
                      else f"rational admittance of order {len(Y.den[0][0]) - 1}")
         _plot_bode(mag, phase, w, act.response(w), label)
     mag.set_title(f"Voltage to tip displacement (tip mass {1e6 * tip_mass:g} mg):\nthe models agree "
-                  "up to the first resonance", fontsize="medium")
+                  "up to the first resonance", fontsize="medium", y=1.0, pad=4)
     mag.legend(loc="lower left", fontsize="small")
-    return fig
+    return lean_ticks(fig)
 
 
 def bode_tip_masses(p: Parameters, tip_masses: Sequence[float] = (0.0, 10e-6, 30e-6, 40e-6),
@@ -155,6 +155,6 @@ def bode_tip_masses(p: Parameters, tip_masses: Sequence[float] = (0.0, 10e-6, 30
         f1 = fam.beam.frequencies[0, i]
         _plot_bode(mag, phase, w, R[i], f"{1e6 * m:g} mg (f1 = {f1:.4g} Hz)")
     mag.set_title("Voltage to tip displacement for several tip masses: the resonance moves down",
-                  fontsize="medium")
+                  fontsize="medium", y=1.0, pad=4)
     mag.legend(loc="lower left", fontsize="small")
-    return fig
+    return lean_ticks(fig)

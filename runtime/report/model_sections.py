@@ -36,7 +36,9 @@ def admittance_section(report: Report, p: Parameters, golubev: identification.Go
     report.rows("series_convergence",
               "N-term series admittance (Eq. 9) vs the exact Eq. (8): max relative error", conv)
     report.figure("fig04_admittance", figures_admittance.fig4(p),
-                  "Fig. 4 equivalent: Bode plot of the exact admittance and its 2-, 3-, 4-term series")
+                  "Fig. 4 equivalent: Bode plot of the exact admittance and its 2-, 3-, 4-term series. "
+                  "Look at the frequency where each truncation leaves the exact curve: the more "
+                  "terms, the higher.")
 
     # Table 2 and identification
     fit = identification.identify(tables.table2_printed((3, 4)), p,
@@ -98,8 +100,10 @@ def admittance_section(report: Report, p: Parameters, golubev: identification.Go
     report.rows("eq11", "Eq. (11): printed coefficient intervals vs the package's Golubev "
               "intervals", comparison)
     report.figure("fig05_interval_admittance", figures_admittance.fig5(p, golubev),
-                  "Fig. 5 equivalent: Bode envelope of the computed interval model and of Eq. (11) "
-                  "as printed vs the exact admittance over the parameter box")
+                  "Fig. 5 equivalent: Bode envelope of the computed interval model (dash-dotted edges) "
+                  "and of Eq. (11) as printed (orange band) vs the exact admittance over the "
+                  "parameter box (dotted). Look at whether each band covers the dotted range: "
+                  "where it does not, the interval model misses members of the real plant.")
 
 
 def _box_text() -> str:
@@ -163,14 +167,17 @@ def fem_section(report: Report, p: Parameters, golubev: identification.GolubevRe
     report.rows("table5", "Table 5: fundamental (Hz) vs tip mass, printed vs computed", rows5)
 
     report.figure("fig09_mode_shapes", figures_mechanics.mode_shapes(p),
-                  "Fig. 9 equivalent: the first five mode shapes (six Hermite elements)")
+                  "Fig. 9 equivalent: the first five mode shapes (six Hermite elements). Look at the "
+                  "nodes (zero crossings): mode j has j - 1 of them.")
     report.figure("fig10_voltage_to_tip", figures_mechanics.bode_voltage_to_tip(
         p, admittances=figures_mechanics.fig10_admittances(p, golubev)),
         "Fig. 10 equivalent: voltage to tip displacement (mm/V) with the exact admittance, the "
         "3-term series and the midpoint of the computed interval model. Look at where the curves "
         "part: the rational admittances follow the exact one up to the first resonance peak.")
     report.figure("fig12_tip_masses", figures_mechanics.bode_tip_masses(p),
-                  "Fig. 12 equivalent: voltage to tip displacement for tip masses 0, 10, 30, 40 mg")
+                  "Fig. 12 equivalent: voltage to tip displacement for tip masses 0, 10, 30, 40 mg. "
+                  "Look at the first resonance peak: it moves to lower frequency as the tip mass "
+                  "grows (the legend gives each fundamental).")
 
 
 def errata_section(report: Report, findings: list[dict[str, str]]) -> None:
