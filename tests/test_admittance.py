@@ -346,12 +346,18 @@ def test_fig4_and_fig5(golubev_result, tmp_path):
     assert len(mag.lines) == len(phase.lines) == 5
     assert sum(isinstance(c, PolyCollection) for c in mag.collections) == 2
     env = F.interval_envelope(golubev_result.interval, omega)
-    # the exact envelope equals the extremes over a dense sampling of the value set's boundary
-    points, _ = golubev_result.interval.value_set(omega, 64)
-    numpy.testing.assert_allclose(env["mag_hi"], numpy.abs(points).max(axis=0), rtol=1e-12)
-    numpy.testing.assert_allclose(env["mag_lo"], numpy.abs(points).min(axis=0), rtol=1e-12)
-    numpy.testing.assert_allclose(env["phase_hi"], numpy.degrees(numpy.angle(points)).max(axis=0), atol=1e-9)
-    numpy.testing.assert_allclose(env["phase_lo"], numpy.degrees(numpy.angle(points)).min(axis=0), atol=1e-9)
+    # the exact envelope contains a dense sampling of the value set's boundary (every sample is a
+    # member) and is approached by it (the extremes sit on edges, between samples)
+    points, _ = golubev_result.interval.value_set(omega, 256)
+    mag_s, ph_s = numpy.abs(points), numpy.degrees(numpy.angle(points))
+    assert numpy.all(env["mag_hi"] >= mag_s.max(axis=0) * (1 - 1e-12))
+    assert numpy.all(env["mag_lo"] <= mag_s.min(axis=0) * (1 + 1e-12))
+    numpy.testing.assert_allclose(env["mag_hi"], mag_s.max(axis=0), rtol=1e-4)
+    numpy.testing.assert_allclose(env["mag_lo"], mag_s.min(axis=0), rtol=1e-4)
+    assert numpy.all(env["phase_hi"] >= ph_s.max(axis=0) - 1e-9)
+    assert numpy.all(env["phase_lo"] <= ph_s.min(axis=0) + 1e-9)
+    numpy.testing.assert_allclose(env["phase_hi"], ph_s.max(axis=0), atol=0.01)
+    numpy.testing.assert_allclose(env["phase_lo"], ph_s.min(axis=0), atol=0.01)
     assert numpy.all(env["mag_lo"] <= env["mag_hi"]) and numpy.all(env["mag_lo"] > 0)
     # every fitted member lies inside the envelope of the hull
     for coef in golubev_result.coefficients[:4]:
