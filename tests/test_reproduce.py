@@ -60,7 +60,9 @@ def _read_csv(path: pathlib.Path) -> list[dict[str, str]]:
     assert body, f"{path.name}: no rows"
     for i, row in enumerate(body):
         assert len(row) == len(header), f"{path.name}: row {i} has {len(row)} cells, header {len(header)}"
-    return [dict(zip(header, row)) for row in body]
+    # a header is "name (unit)" where the column has a unit: look columns up by name
+    names = [h.split(" (")[0] for h in header]
+    return [dict(zip(names, row)) for row in body]
 
 
 def _tree_digest(folder: pathlib.Path) -> dict[str, str]:

@@ -181,10 +181,12 @@ def _designs_text(report: Report, prob: Any, designs: Mapping[str, Any],
         f"{info.get('design_time_s', float('nan')):.1f} s.")
     rows = []
     for name, d in designs.items():
-        rows.append([name, "G (V/mm)", *_zpk_text(d.controller)])
-        rows.append([name, "F", *_zpk_text(d.prefilter)])
+        rows.append([name, "controller G", *_zpk_text(d.controller), "V/mm"])
+        rows.append([name, "prefilter F", *_zpk_text(d.prefilter), "-"])
     report.table("designs", "Controllers and prefilters as zeros, poles and gain "
-                 "(control.zpk(zeros, poles, gain))", ["design", "block", "zeros", "poles", "gain"], rows)
+                 "(control.zpk(zeros, poles, gain)); zeros and poles in rad/s (as roots of s)",
+                 ["design", "block", "zeros", "poles", "gain", "gain unit"], rows,
+                 units={"zeros": "rad/s", "poles": "rad/s"})
 
 
 def _verdict_text(report: Report, evaluations: Mapping[str, Any]) -> None:
@@ -203,18 +205,19 @@ def _test_signals(report: Report, evaluations: Mapping[str, Any]) -> None:
         for signal, res in ev.check.responses.items():
             half = res.time >= 0.5 * res.time[-1]
             if signal == "input_disturbance_step":
-                quantity = "max |y|, mm (uncontrolled: " \
-                    f"{float(numpy.abs(ev.uncontrolled.output).max()):.4g})"
+                quantity = "max |y| (uncontrolled: " \
+                    f"{float(numpy.abs(ev.uncontrolled.output).max()):.4g} mm)"
                 worst, late = numpy.abs(res.output), numpy.abs(res.output[:, half])
             else:
-                quantity = "max |r - y|, mm"
+                quantity = "max |r - y|"
                 worst, late = numpy.abs(res.error), numpy.abs(res.error[:, half])
             rows.append([name, signal, quantity, float(worst.max()), float(late.max()),
                          float(numpy.abs(res.control).max()), float(numpy.abs(res.extra[0]).max())])
     report.table("test_signals", "Simulated test signals, worst member: error (or disturbance "
                  "response), its maximum over the second half of the run, peak voltage and current",
-                 ["design", "signal", "quantity", "max", "max over the second half", "peak |u|, V",
-                  "peak |I|, A"], rows)
+                 ["design", "signal", "quantity", "max", "max over the second half", "peak |u|",
+                  "peak |I|"], rows, units={"max": "mm", "max over the second half": "mm",
+                                            "peak |u|": "V", "peak |I|": "A"})
 
 
 def _distributed(report: Report, checks: Mapping[str, Any]) -> None:

@@ -44,12 +44,20 @@ def _check_name(kind: str, name: str) -> str:
 
 @dataclass(frozen=True)
 class Table:
-    """A table: a name (the CSV file), a caption, column names and rows of values."""
+    """A table: a name (the CSV file), a caption, column names, rows of values, and per column
+    a unit and a readable heading.
+
+    The CSV header of a column is its name followed by its unit in parentheses (``"printed
+    (Hz)"``); the HTML heading is its readable label (default: the name with spaces for
+    underscores) followed by the unit.
+    """
 
     name: str
     caption: str
     columns: tuple[str, ...]
     rows: tuple[tuple[Any, ...], ...]
+    units: Mapping[str, str] = field(default_factory=dict)
+    labels: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _check_name("table", self.name)
@@ -57,12 +65,28 @@ class Table:
             if len(row) != len(self.columns):
                 raise ValueError(f"table {self.name!r}: row {i} has {len(row)} values, expected "
                                  f"{len(self.columns)} ({', '.join(self.columns)})")
+        for what, mapping in (("units", self.units), ("labels", self.labels)):
+            unknown = sorted(set(mapping) - set(self.columns))
+            if unknown:
+                raise ValueError(f"table {self.name!r}: {what} name columns it does not have: {unknown}")
+
+    def _with_unit(self, text: str, column: str) -> str:
+        unit = self.units.get(column, "")
+        return f"{text} ({unit})" if unit else text
+
+    def csv_header(self) -> list[str]:
+        """The CSV header: each column's name with its unit, ``"name (unit)"``."""
+        return [self._with_unit(c, c) for c in self.columns]
+
+    def headings(self) -> list[str]:
+        """The HTML headings: each column's readable label with its unit."""
+        return [self._with_unit(self.labels.get(c, c.replace("_", " ")), c) for c in self.columns]
 
     def csv(self) -> str:
         """The table as CSV text (numbers in full precision)."""
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(self.columns)
+        writer.writerow(self.csv_header())
         writer.writerows([[_csv_cell(v) for v in row] for row in self.rows])
         return buffer.getvalue()
 
@@ -75,6 +99,8 @@ def _html_cell(value: Any) -> str:
     """One ``<td>``: numbers right-aligned at 4 significant digits (the CSV keeps them all)."""
     if value is None:
         return "<td></td>"
+    if hasattr(value, "__html__"):  # markup that renders itself (e.g. a Formula's MathML)
+        return f"<td class='formula'>{value.__html__()}</td>"
     if isinstance(value, bool):
         return "<td>yes</td>" if value else "<td><b>no</b></td>"
     if isinstance(value, int):
@@ -179,13 +205,35 @@ class Report:
         """Add a paragraph (plain text; escaped)."""
         self._body.append(f"<p>{html.escape(paragraph)}</p>")
 
-    def table(self, name: str, caption: str, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> Table:
-        """Add a table, shown in the HTML and written to ``tables/<name>.csv``."""
+    def table(self, name: str, caption: str, columns: Sequence[str], rows: Sequence[Sequence[Any]],
+              units: Mapping[str, str] | None = None, labels: Mapping[str, str] | None = None) -> Table:
+        """Add a table, shown in the HTML and written to ``tables/<name>.csv``.
+
+        Parameters
+        ----------
+        name : str
+            file name of ``tables/<name>.csv``.
+        caption : str
+            the table's caption.
+        columns : sequence of str
+            column names.
+        rows : sequence of sequence
+            the values, one sequence per row.
+        units : mapping, optional
+            column name -> unit (shown in the HTML heading and the CSV header).
+        labels : mapping, optional
+            column name -> readable HTML heading (default: the name, spaces for underscores).
+
+        Returns
+        -------
+        Table
+        """
         if name in self._tables:
             raise ValueError(f"table name {name!r} is used twice")
-        table = Table(name, caption, tuple(columns), tuple(tuple(r) for r in rows))
+        table = Table(name, caption, tuple(columns), tuple(tuple(r) for r in rows), dict(units or {}),
+                      dict(labels or {}))
         self._tables[name] = table
-        head = "".join(f"<th>{html.escape(c)}</th>" for c in table.columns)
+        head = "".join(f"<th>{html.escape(c)}</th>" for c in table.headings())
         body = "".join("<tr>" + "".join(_html_cell(v) for v in row) + "</tr>" for row in table.rows)
         # a wide table scrolls inside its own box instead of running off the page
         self._body.append(f"<div class='scroll'><table><caption>{html.escape(caption)} "
@@ -194,7 +242,8 @@ class Report:
         return table
 
     def rows(self, name: str, caption: str, rows: Sequence[Mapping[str, Any]],
-             columns: Sequence[str] | None = None) -> Table:
+             columns: Sequence[str] | None = None, units: Mapping[str, str] | None = None,
+             labels: Mapping[str, str] | None = None) -> Table:
         """Add a table from a list of mappings (the columns: their keys, or ``columns``).
 
         Parameters
@@ -207,13 +256,16 @@ class Report:
             one mapping per row; numpy scalars become Python values.
         columns : sequence of str, optional
             the columns in order (default: every key, in order of appearance).
+        units, labels : mapping, optional
+            as for :meth:`table`.
 
         Returns
         -------
         Table
         """
         columns = _columns(rows) if columns is None else list(columns)
-        return self.table(name, caption, columns, [[_plain(row.get(c)) for c in columns] for row in rows])
+        return self.table(name, caption, columns, [[_plain(row.get(c)) for c in columns] for row in rows],
+                          units, labels)
 
     def figure(self, name: str, figure: Any, caption: str, dpi: int = 110) -> None:
         """Add a matplotlib figure: embedded in the HTML and written to ``figures/<name>.png``."""
@@ -256,7 +308,8 @@ class Report:
                  "td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}"
                  "th{background:#eee}caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0}"
                  "img{max-width:100%}figure{margin:1.5em 0}figcaption{font-size:90%;color:#333}"
-                 "nav ol{margin:.2em 0}nav{border:1px solid #ddd;padding:.5em 1em;background:#fafafa}")
+                 "nav ol{margin:.2em 0}nav{border:1px solid #ddd;padding:.5em 1em;background:#fafafa}"
+                 "td.formula math{font-size:110%}td.formula{min-width:12em}")
         return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{html.escape(self.title)}</title>"
                 f"<style>{style}</style></head><body><h1>{html.escape(self.title)}</h1>\n"
                 + self.contents() + "\n" + "\n".join(self._body) + "\n</body></html>\n")

@@ -5,12 +5,13 @@ Every section is computed from the package's own modules; see :mod:`trilayer.run
 
 from __future__ import annotations
 
-
+from typing import Any
 
 from trilayer.runtime.model import admittance, fem, identification
 from trilayer.runtime.model.convergence import fem_convergence, series_convergence
 from trilayer.runtime.model.params import Parameters
 from trilayer.runtime.paper import admittance_check, errata, mechanics_check, tables
+from trilayer.runtime.report.formula import Formula
 from trilayer.runtime.report.html import Report
 
 __all__ = ["admittance_section", "fem_section", "errata_section"]
@@ -34,7 +35,10 @@ def admittance_section(report: Report, p: Parameters, golubev: identification.Go
         f"{conv[2]['max_relative_error']:.2%} of Eq. (8), the 8-term model within "
         f"{conv[-1]['max_relative_error']:.2%}.")
     report.rows("series_convergence",
-              "N-term series admittance (Eq. 9) vs the exact Eq. (8): max relative error", conv)
+              "N-term series admittance (Eq. 9) vs the exact Eq. (8): max relative error", conv,
+              units={"at_omega_rad_s": "rad/s", "slowest_pole_rad_s": "rad/s"},
+              labels={"n_terms": "terms N", "max_relative_error": "max |Y_N/Y - 1|",
+                      "at_omega_rad_s": "at ω", "n_poles": "poles", "slowest_pole_rad_s": "slowest pole"})
     report.figure("fig04_admittance", figures_admittance.fig4(p),
                   "Fig. 4 equivalent: Bode plot of the exact admittance and its 2-, 3-, 4-term series. "
                   "Look at the frequency where each truncation leaves the exact curve: the more "
@@ -60,7 +64,10 @@ def admittance_section(report: Report, p: Parameters, golubev: identification.Go
         + ", ".join(f"{s:.2g}" for s in fit.singular_values)
         + " - the two near-zero ones are the directions that poles and zeros cannot see.")
     report.rows("table2", "Table 2: poles and zeros as printed, computed with the parameters, "
-              "and computed with the parameters identified from the 3- and 4-term rows", rows)
+              "and computed with the parameters identified from the 3- and 4-term rows", rows,
+              units={k: "rad/s" for k in ("printed", "computed", "identified")},
+              labels={"n_terms": "terms N", "relative_error": "computed / printed - 1",
+                      "identified_relative_error": "identified / printed - 1"})
     g_fit = fit.groups
     report.table("table2_identification", "Identified groups (3- and 4-term rows of Table 2) vs "
                  "the parameter set", ["group", "unit", "parameter set", "identified from Table 2",
@@ -83,7 +90,9 @@ def admittance_section(report: Report, p: Parameters, golubev: identification.Go
     report.rows("eq10", "Eq. (10): printed vs derived coefficients (ascending powers), at "
               "the parameter set's values", eq10,
               ["polynomial", "power", "status", "printed_value", "derived_value",
-               "printed_over_derived", "printed_expression", "derived_expression"])
+               "printed_over_derived", "printed_expression", "derived_expression"],
+              units={"printed_value": "SI", "derived_value": "SI"},
+              labels={"power": "power of s", "printed_over_derived": "printed / derived"})
 
     # Eq. (11)
     comparison = admittance_check.eq11_comparison(golubev)
@@ -98,7 +107,10 @@ def admittance_section(report: Report, p: Parameters, golubev: identification.Go
            "Eq. (11) is not a reduction of Eq. (8) with Table 1 (Errata)." if apart else
            "Every printed interval overlaps the computed one."))
     report.rows("eq11", "Eq. (11): printed coefficient intervals vs the package's Golubev "
-              "intervals", comparison)
+              "intervals (SI units of each coefficient)", comparison,
+              labels={"printed_lo": "printed low", "printed_hi": "printed high",
+                      "computed_lo": "computed low", "computed_hi": "computed high",
+                      "overlap": "intervals overlap"})
     report.figure("fig05_interval_admittance", figures_admittance.fig5(p, golubev),
                   "Fig. 5 equivalent: Bode envelope of the computed interval model (dash-dotted edges) "
                   "and of Eq. (11) as printed (orange band) vs the exact admittance over the "
@@ -136,17 +148,29 @@ def fem_section(report: Report, p: Parameters, golubev: identification.GolubevRe
         + (" except " + ", ".join(f"{r['row'].lower()} mode {r['mode']} (printed {r['printed']}, "
                                   f"computed {r['computed']:.5f})" for r in misses) if misses else "")
         + ".")
-    report.rows("table4", "Table 4: natural frequencies (Hz) as printed vs computed with the "
-              "identified rho_a and with the EI/rho_a the printed table implies", rows)
+    report.rows("table4", "Table 4: natural frequencies as printed vs computed with the "
+              "identified rho_a and with the EI/rho_a the printed table implies", rows,
+              units={"printed": "Hz", "computed": "Hz", "computed_with_implied_EI_over_rho_a": "Hz",
+                     "last_digit_units": "last printed digit", "implied_last_digit_units":
+                     "last printed digit"},
+              labels={"n_elements": "elements", "relative_difference": "computed / printed - 1",
+                      "last_digit_units": "computed - printed",
+                      "computed_with_implied_EI_over_rho_a": "computed with the implied EI/rho_a",
+                      "implied_last_digit_units": "implied - printed"})
     report.rows("table4_pattern", "Table 4, scale-free: frequencies over the 7-element "
-              "fundamental, printed vs computed (independent of the unknown density)",
-              mechanics_check.table4_pattern())
+              "fundamental, printed vs computed (independent of the unknown density; ratios)",
+              mechanics_check.table4_pattern(),
+              labels={"n_elements": "elements", "relative_difference": "computed / printed - 1",
+                      "resolution": "printed resolution of the ratio"})
     conv = fem_convergence(p)
     report.text("Convergence to the analytic clamped-free Euler-Bernoulli beam: with six elements "
                 + ", ".join(f"mode {r['mode']} is off by {r['relative_error']:.2e}"
                             for r in conv if r["n_elements"] == 6)
                 + " (the error of a Hermite cubic element falls as h^4).")
-    report.rows("fem_convergence", "FEM natural frequencies vs the analytic cantilever", conv)
+    report.rows("fem_convergence", "FEM natural frequencies vs the analytic cantilever", conv,
+                units={"fem_hz": "Hz", "analytic_hz": "Hz"},
+                labels={"n_elements": "elements", "fem_hz": "FEM", "analytic_hz": "analytic",
+                        "relative_error": "FEM / analytic - 1"})
 
     t5 = mechanics_check.table5_element_count()
     best = t5["best"]
@@ -164,7 +188,17 @@ def fem_section(report: Report, p: Parameters, golubev: identification.GolubevRe
         f"({tables.TABLE5_PRINTED[0.0]} Hz) is not Table 4's six-element value ({tables.TABLE4_PRINTED[6][0]} Hz): "
         f"the printed ratio {t5['printed_ratio']:.7f} is the model's f1(n)/f1(6) for n = {best} "
         "elements, so Table 5 was computed with that mesh (Errata).")
-    report.rows("table5", "Table 5: fundamental (Hz) vs tip mass, printed vs computed", rows5)
+    report.rows("table5", "Table 5: fundamental vs tip mass, printed vs computed", rows5,
+                units={"tip_mass_mg": "mg", "printed": "Hz", "computed_6_elements": "Hz",
+                       "computed_6_elements_implied": "Hz", f"computed_{best}_elements_implied": "Hz",
+                       "implied_6_last_digit_units": "last printed digit",
+                       f"implied_{best}_last_digit_units": "last printed digit"},
+                labels={"tip_mass_mg": "tip mass", "relative_difference": "computed / printed - 1",
+                        "computed_6_elements": "6 elements",
+                        "computed_6_elements_implied": "6 elements, implied EI/rho_a",
+                        "implied_6_last_digit_units": "6 elements, implied - printed",
+                        f"computed_{best}_elements_implied": f"{best} elements, implied EI/rho_a",
+                        f"implied_{best}_last_digit_units": f"{best} elements, implied - printed"})
 
     report.figure("fig09_mode_shapes", figures_mechanics.mode_shapes(p),
                   "Fig. 9 equivalent: the first five mode shapes (six Hermite elements). Look at the "
@@ -189,8 +223,13 @@ def errata_section(report: Report, findings: list[dict[str, str]]) -> None:
         f"{kinds['numeric']} numeric (a printed table or interval that the model, run now, does not "
         "reproduce). Each row says what is printed, what is derived or computed, and what follows "
         "for a reader who uses the printed form. The same list is errata.json.")
+    def shown(f: dict[str, str], key: str) -> Any:
+        # a symbolic erratum's printed and derived forms are sympy expressions: MathML in the
+        # page, readable plain text (^, ·, Greek letters) in the CSV
+        return Formula(f[key]) if f["kind"] == "symbolic" else f[key]
+
     report.table("errata", "Errata of the paper", ["where", "what", "kind", "printed", "derived",
                                                    "consequence"],
-                 [[f["where"], f.get("what", ""), f["kind"], f["printed"], f["derived"],
+                 [[f["where"], f.get("what", ""), f["kind"], shown(f, "printed"), shown(f, "derived"),
                    f["consequence"]] for f in findings])
     report.json("errata", findings)
