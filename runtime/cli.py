@@ -76,6 +76,10 @@ def _add_reproduce(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--quick", action="store_true",
                         help="reduced sampling: 50 instead of 500 random family members in the final "
                              "verification (the design is the full one); same artefacts")
+    parser.add_argument("--notebooks", action="store_true",
+                        help="also execute the notebooks (source checkout) and publish them as "
+                             "notebooks/*.html linked from the report (opt-in: costs their run time; "
+                             "needs the notebooks extra)")
     parser.add_argument("--debug", action="store_true",
                         help="show the traceback when a stage fails (default: one line)")
     parser.set_defaults(handler=_reproduce)

@@ -185,6 +185,7 @@ class Report:
     _tables: dict[str, Table] = field(default_factory=dict)
     _figures: dict[str, bytes] = field(default_factory=dict)
     _json: dict[str, Any] = field(default_factory=dict)
+    _files: dict[str, str] = field(default_factory=dict)
 
     def heading(self, text: str, level: int = 2) -> None:
         """Start a section (listed in the table of contents when ``level`` is 2 or 3).
@@ -278,6 +279,41 @@ class Report:
         self._body.append(f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{encoded}">'
                           f"<figcaption>{html.escape(caption)} (<code>figures/{name}.png</code>)</figcaption></figure>")
 
+    def links(self, items: Sequence[tuple[str, str]]) -> None:
+        """Add a list of links to files of the report folder.
+
+        Parameters
+        ----------
+        items : sequence of (str, str)
+            ``(relative path, text)``; each path must be a file added with :meth:`attach`.
+        """
+        missing = [href for href, _ in items if href not in self._files]
+        if missing:
+            raise ValueError(f"links: {missing} are not files of the report (attach them first)")
+        self._body.append("<ul>" + "".join(f"<li><a href='{html.escape(href)}'>{html.escape(text)}</a></li>"
+                                           for href, text in items) + "</ul>")
+
+    def attach(self, path: str, text: str) -> None:
+        """Add a text file written as ``<path>`` in the report folder (one sub-folder at most).
+
+        Parameters
+        ----------
+        path : str
+            ``"name"`` or ``"folder/name"``, plain names (e.g. ``"notebooks/fem.html"``).
+        text : str
+            the file's content (UTF-8).
+        """
+        parts = path.split("/") if isinstance(path, str) else []
+        if not 1 <= len(parts) <= 2:
+            raise ValueError(f"path must be 'name' or 'folder/name', got {path!r}")
+        for part in parts:
+            _check_name("attached file", part)
+        if parts[0] in ("figures", "tables", "report.html") or path in self._files:
+            raise ValueError(f"path {path!r} is taken by the report")
+        if not isinstance(text, str):
+            raise TypeError(f"text must be a str, got {type(text).__name__}")
+        self._files[path] = text
+
     def json(self, name: str, document: Any) -> None:
         """Add a JSON document written as ``<name>.json`` (must be JSON-serialisable, no NaN)."""
         _check_name("json", name)
@@ -327,6 +363,10 @@ class Report:
             for name, document in self._json.items():
                 (folder / f"{name}.json").write_text(json.dumps(document, indent=2, allow_nan=False) + "\n",
                                                      encoding="utf-8")
+            for path, text in self._files.items():
+                target = folder / path
+                target.parent.mkdir(exist_ok=True)
+                target.write_text(text, encoding="utf-8")
             (folder / "report.html").write_text(self.html(), encoding="utf-8")
 
         write_folder(out, fill)

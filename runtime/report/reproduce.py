@@ -80,7 +80,8 @@ def main(args: argparse.Namespace) -> int:
     """
     tick = _Progress(_N_STAGES)
     try:
-        run(args.out, params_file=args.params, quick=args.quick, progress=tick)
+        run(args.out, params_file=args.params, quick=args.quick, progress=tick,
+            notebooks=getattr(args, "notebooks", False))
     except ReproduceError as error:
         print(f"{_PROG}: error: {_one_line(str(error))}", file=sys.stderr, flush=True)
         return 2
@@ -149,7 +150,8 @@ class _Progress:
 
 
 def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike | None = None,
-        quick: bool = False, progress: Callable[[str], None] | None = None) -> pathlib.Path:
+        quick: bool = False, progress: Callable[[str], None] | None = None,
+        notebooks: bool = False) -> pathlib.Path:
     """Compute everything and write the report folder ``out`` (replaced only when complete).
 
     Parameters
@@ -162,6 +164,9 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
         reduced sampling of the plant family (same artefacts).
     progress : callable, optional
         called with one line per stage; default prints to stdout.
+    notebooks : bool
+        also execute the notebooks and publish them as ``notebooks/*.html``, linked from the
+        report (:mod:`trilayer.runtime.report.notebooks`; costs their own run time).
 
     Returns
     -------
@@ -176,7 +181,7 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
     p = load_parameters(params_file)
     path = _check_out(out)
     tick = _Progress(_N_STAGES) if progress is None else progress
-    report = build(p, quick=quick, progress=tick,
+    report = build(p, quick=quick, progress=tick, notebooks=notebooks,
                    params_source="the paper's Tables 1 and 3 (trilayer.runtime.model.params.paper)"
                    if params_file is None else f"the file {params_file}")
     tick(f"writing {path}")
@@ -197,7 +202,7 @@ _N_STAGES = 6  # 3 control stages, Golubev + errata, model sections, writing
 
 
 def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None] = print,
-          params_source: str = "") -> Report:
+          params_source: str = "", notebooks: bool = False) -> Report:
     """All sections of the report, computed with ``p`` (nothing is written).
 
     Parameters
@@ -210,6 +215,8 @@ def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None]
         called once per stage with a short description.
     params_source : str
         where ``p`` came from (stated in the report).
+    notebooks : bool
+        add the executed notebooks (see :func:`run`).
 
     Returns
     -------
@@ -232,6 +239,10 @@ def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None]
     model_sections.fem_section(report, p, golubev)
     control_sections.control_section(report, control)
     model_sections.errata_section(report, findings)
+    if notebooks:
+        from trilayer.runtime.report import notebooks as nb
+
+        nb.notebooks_section(report, nb.render(progress=progress))
     _provenance_section(report, p, quick, params_source, time.perf_counter() - t0, control.notes)
     return report
 
