@@ -230,7 +230,7 @@ def test_plot_nichols_design_chart(template):
     # the members: one image of the region their loops sweep, and the symbols-only legend
     assert sum(i.get_gid() == "member_envelope" for i in ax.images) == 1
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert "loops of 3 members (region swept)" in labels and len(labels) <= 9
+    assert "loops of 3 members" in labels and len(labels) <= 9
     assert not any(lab.startswith("ω =") for lab in labels)
     # the loop is not clipped, the critical point is marked, the labels do not overlap
     curve = next(ln for ln in ax.lines if ln.get_label() == "nominal loop L0")

@@ -118,11 +118,14 @@ def test_screenshots_of_the_top_a_nichols_figure_and_the_tables(browser, report_
     assert nichols, "no Nichols figure in the report"
     browser.execute_script("arguments[0].scrollIntoView()", nichols[0])
     assert nichols[0].screenshot(str(shots / "nichols.png"))
-    widest = max(browser.find_elements(By.CSS_SELECTOR, "div.scroll"),
-                 key=lambda box: browser.execute_script("return arguments[0].scrollWidth", box))
+    widest = max(browser.find_elements(By.CSS_SELECTOR, "table"),
+                 key=lambda table: browser.execute_script("return arguments[0].scrollWidth", table))
     browser.execute_script("arguments[0].scrollIntoView()", widest)
     assert browser.save_screenshot(str(shots / "tables.png"))
-    for name in ("top", "nichols", "tables"):
+    errata = browser.find_element(By.XPATH, "//table[.//td[contains(@class, 'formula')]]")
+    browser.execute_script("arguments[0].scrollIntoView()", errata)
+    assert browser.save_screenshot(str(shots / "errata.png"))
+    for name in ("top", "nichols", "tables", "errata"):
         assert (shots / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -62,9 +62,9 @@ def nichols_axes(ax: Axes | None = None) -> tuple[Figure, Axes]:
     ax : matplotlib.axes.Axes
     """
     if ax is None:
-        fig = Figure(figsize=(7, 5.5))
+        fig = Figure(figsize=(8.5, 5.5))
         ax = fig.subplots()
-        fig.subplots_adjust(left=0.1, right=0.72, bottom=0.1, top=0.92)
+        fig.subplots_adjust(left=0.09, right=0.69, bottom=0.1, top=0.92)
     else:
         fig = ax.figure
     ax.set_xlabel("open-loop phase (deg)")
@@ -405,7 +405,7 @@ def plot_bounds(
         add_nichols_grid(ax)
     handles = [Line2D([], [], color="0.3", ls="-", label="solid: loop on or above"),
                Line2D([], [], color="0.3", ls="--", label="dashed: loop on or below")]
-    ax.legend(handles=handles, fontsize="small", title="bounds (labelled at the curve)", **_OUTSIDE)
+    ax.legend(handles=handles, fontsize="small", title="bounds labelled at the curve", **_OUTSIDE)
     return fig, ax
 
 
@@ -699,28 +699,27 @@ def plot_nichols(
     mark_colors = [next((c for f0, c in color_of.items() if np.isclose(f, f0, rtol=1e-6)), "k")
                    for f in marks]
     plot_loop(resp, w, ax=ax, marks=marks, grid=False, label=loop_label, mark_colors=mark_colors)
-    handles = [Line2D([], [], color="0.3", ls="-", label="bound, solid: loop on or above"),
-               Line2D([], [], color="0.3", ls="--", label="bound, dashed: loop on or below"),
+    handles = [Line2D([], [], color="0.3", ls="-", label="solid: loop on or above"),
+               Line2D([], [], color="0.3", ls="--", label="dashed: loop on or below"),
                Line2D([], [], color="k", lw=1.5, label=loop_label),
                Line2D([], [], ls="", marker="s", mfc="0.6", mec="k", ms=5,
-                      label="design frequencies on L0 (rad/s)")]
+                      label="design ω on the loop")]
     if members is not None:
         z, wz = members if isinstance(members, tuple) else (members, w)
         z = np.asarray(z, dtype=complex)
         plot_member_loops(z, wz, ax, members_style, reference_phase=float(np.interp(
             np.log(np.asarray(wz, dtype=float).ravel()[0]), np.log(w), phase)), color="C0")
-        what = " (region swept)" if members_style == "envelope" else ""
-        handles.append(Patch(color="C0", alpha=0.35, label=f"loops of {z.shape[0]} members{what}"))
+        handles.append(Patch(color="C0", alpha=0.35, label=f"loops of {z.shape[0]} members"))
     for f in template_omega:
         k = _nearest_index(template.omega, float(f), "template_omega")
         _loop_template(ax, template, k, w, phase, mag,
                        next((c for f0, c in color_of.items() if np.isclose(f, f0, rtol=1e-6)), "0.2"))
     if len(template_omega):
-        handles.append(Patch(fc="0.85", ec="0.2", label="templates of L (colour of their ω)"))
+        handles.append(Patch(fc="0.85", ec="0.2", label="templates of L at ω"))
     add_nichols_grid(ax)
     handles += [next(ln for ln in ax.lines if ln.get_gid() == "critical_point"),
-                Line2D([], [], color="0.6", lw=0.6, label="M-contours |L/(1+L)| (dB)")]
-    ax.legend(handles=handles, fontsize="small", **_OUTSIDE)
+                Line2D([], [], color="0.6", lw=0.6, label="M-contours |T| (dB)")]
+    ax.legend(handles=handles, fontsize="small", title="bounds labelled at the curve", **_OUTSIDE)
     return fig, ax
 
 
