@@ -78,7 +78,8 @@ def _package_cell(nbformat: object) -> object:
 
     path = [str(pathlib.Path(p)) for p in trilayer.__path__]
     source = (f"import sys, types; _t = types.ModuleType('trilayer'); _t.__path__ = {path!r}; "
-              "_t.__file__ = None; sys.modules.setdefault('trilayer', _t)")
+              "_t.__file__ = None; sys.modules.setdefault('trilayer', _t); "
+              "get_ipython().run_line_magic('matplotlib', 'inline')")  # Figure objects as images
     return nbformat.v4.new_code_cell(source)
 
 
@@ -129,7 +130,8 @@ def render(folder: str | os.PathLike | None = None, names: Sequence[str] | None 
             progress(f"notebook {name}")
         notebook = nbformat.read(paths[name], as_version=4)
         notebook.cells.insert(0, _package_cell(nbformat))
-        env = dict(os.environ, MPLBACKEND="Agg")
+        # the inline backend: figures become image outputs (Agg would leave "<Figure ...>" texts)
+        env = dict(os.environ, MPLBACKEND="module://matplotlib_inline.backend_inline")
         client = nbclient.NotebookClient(notebook, timeout=timeout, kernel_name="python3",
                                          resources={"metadata": {"path": str(root)}})
         old = os.environ.get("MPLBACKEND")
