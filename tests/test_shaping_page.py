@@ -7,7 +7,8 @@ the page's loop, violations and closed-loop envelopes equal the Python computati
 drags (selenium ActionChains on a handle) and keys change the controller by the documented
 rules and the loop as Python computes it for that controller; the exported JSON, loaded back
 with ``Controller.from_json``, reproduces the page's loop at every design frequency to 1e-9
-relative. A screenshot of the page is written beside it.
+relative. A screenshot of the page is written beside it, and into ``<folder>/screenshots/`` when
+``TRILAYER_BROWSER_REPORT`` names a report folder (as for tests/test_report_browser.py).
 """
 
 from __future__ import annotations
@@ -460,9 +461,13 @@ def test_export_reproduces_the_page_loop_and_screenshot(browser, page, bset):
     G = namespace["G"]
     assert isinstance(G, control.TransferFunction)
     assert rel_err(G(1j * DESIGN_OMEGA), ctrl.at_omega(DESIGN_OMEGA)) < 1e-9
-    shot = page.parent / "shaping.png"
-    assert browser.save_screenshot(str(shot))
-    assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000
+    shots = [page.parent / "shaping.png"]
+    if os.environ.get("TRILAYER_BROWSER_REPORT"):  # a report folder (as tests/test_report_browser.py uses it)
+        (pathlib.Path(os.environ["TRILAYER_BROWSER_REPORT"]) / "screenshots").mkdir(exist_ok=True)
+        shots.append(pathlib.Path(os.environ["TRILAYER_BROWSER_REPORT"]) / "screenshots" / "shaping.png")
+    for shot in shots:
+        assert browser.save_screenshot(str(shot))
+        assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000
 
 
 def test_bound_selection_shows_the_violated_bounds(browser, page, bset):
