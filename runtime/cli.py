@@ -73,9 +73,6 @@ def _add_reproduce(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--params", default=None, metavar="FILE",
                         help="TOML parameter file (see trilayer.runtime.model.params.load); default: "
                              "the paper's Tables 1 and 3")
-    parser.add_argument("--quick", action="store_true",
-                        help="reduced sampling: 50 instead of 500 random family members in the final "
-                             "verification (the design is the full one); same artefacts")
     parser.add_argument("--debug", action="store_true",
                         help="show the traceback when a stage fails (default: one line)")
     parser.set_defaults(handler=_reproduce)
@@ -93,9 +90,8 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--repeats", type=_positive_int, default=None, metavar="K",
                         help="timed runs per path, median reported (default 5; 3 with --quick)")
     parser.add_argument("--profile", action="store_true",
-                        help="instead: profile one `trilayer reproduce` (with --quick, the quick "
-                             "run) into a temporary folder and print the top of cProfile, sorted "
-                             "by cumulative time")
+                        help="instead: profile one `trilayer reproduce` into a temporary folder "
+                             "and print the top of cProfile, sorted by cumulative time")
     parser.set_defaults(handler=_bench)
 
 

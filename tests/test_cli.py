@@ -29,7 +29,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
 def test_a_failing_stage_is_one_line_naming_the_stage(tmp_path, monkeypatch):
-    def failing_build(p, *, quick=False, progress=print, params_source=""):
+    def failing_build(p, *, progress=print, params_source=""):
         progress("model: FEM Tables 4 and 5")
         raise numpy.linalg.LinAlgError("Eigenvalues did not converge")
 
@@ -73,7 +73,7 @@ def _spawn_reproduce(out: pathlib.Path) -> subprocess.Popen:
     code = ("import sys, types; m = types.ModuleType('trilayer'); m.__path__ = [%r]; "
             "sys.modules['trilayer'] = m; from trilayer.runtime import cli; "
             "sys.exit(cli.main(sys.argv[1:]))") % str(ROOT)
-    return subprocess.Popen([sys.executable, "-c", code, "reproduce", "--quick", "--out", str(out)],
+    return subprocess.Popen([sys.executable, "-c", code, "reproduce", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 

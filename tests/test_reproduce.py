@@ -1,4 +1,4 @@
-"""``trilayer reproduce``: one quick run shared by the module, every artefact checked.
+"""``trilayer reproduce``: one run shared by the module, every artefact checked.
 
 References are independent of the report code where possible: the printed tables are compared
 with the package's own transcriptions (``tables.TABLE2_PRINTED``, ``tables.TABLE4_PRINTED``), the
@@ -48,7 +48,7 @@ def _run(argv: list[str]) -> tuple[int, str, str]:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("reproduce") / "report"
-    code, stdout, stderr = _run(["reproduce", "--quick", "--out", str(folder)])
+    code, stdout, stderr = _run(["reproduce", "--out", str(folder)])
     return {"code": code, "stdout": stdout, "stderr": stderr, "out": folder}
 
 
@@ -174,7 +174,7 @@ def test_bad_params_give_one_error_line_and_leave_the_report(previous, tmp_path,
     if content is not None:
         path.write_text(content, encoding="utf-8")
     before = _tree_digest(previous)
-    code, stdout, stderr = _run(["reproduce", "--quick", "--out", str(previous), "--params", str(path)])
+    code, stdout, stderr = _run(["reproduce", "--out", str(previous), "--params", str(path)])
     assert code == 2
     lines = stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("trilayer reproduce: error: ")
@@ -187,7 +187,7 @@ def test_out_that_is_not_a_report_is_refused(tmp_path):
     folder = tmp_path / "precious"
     folder.mkdir()
     (folder / "notes.txt").write_text("keep me", encoding="utf-8")
-    code, stdout, stderr = _run(["reproduce", "--quick", "--out", str(folder)])
+    code, stdout, stderr = _run(["reproduce", "--out", str(folder)])
     assert code == 2 and len(stderr.splitlines()) == 1 and "not written by trilayer" in stderr
     assert (folder / "notes.txt").read_text(encoding="utf-8") == "keep me"
 
@@ -242,7 +242,7 @@ def test_design_comparison_is_consistent_with_design_json(run):
         assert rows[spec]["automatic"] == (repr(achieved) if isinstance(achieved, float) else achieved)
         assert rows[spec]["paper passed"] in ("True", "False")
     page = (run["out"] / "report.html").read_text(encoding="utf-8")
-    assert f"{reproduce.QUICK_N_RANDOM} random interior members" in page
+    assert f"{reproduce.FULL_N_RANDOM} random interior members" in page
     assert f"alpha = {params.paper().alpha:g} m^3/C" in page
 
 
@@ -270,10 +270,11 @@ def test_series_convergence_rows():
     assert 0.5 * first < rows[0]["slowest_pole_rad_s"] < first
 
 
-def test_quick_says_first_that_it_is_a_reduced_sampling_and_still_designs_feasibly(run):
+def test_the_automatic_design_meets_every_spec_and_each_stage_reports_its_cpu_time(run):
     stages = [line for line in run["stdout"].splitlines()
               if re.match(r"trilayer reproduce: \[\d+/\d+\] ", line)]
-    assert "reduced sampling" in stages[0], stages[0]
+    assert all(re.search(r"previous stage \d+\.\d CPU-s\)$", line) for line in stages[1:]), stages
+    assert re.search(r"\d+\.\d CPU-s in all \(control: plant family \d", run["stdout"].splitlines()[-1])
     rows = {r["spec"]: r for r in _read_csv(run["out"] / "tables" / "design_comparison.csv")}
     failed = {k: r["automatic"] for k, r in rows.items() if r["automatic passed"] != "True"}
     assert not failed, failed

@@ -393,7 +393,7 @@ def run_cases(cases: Sequence[Case], quick: bool = False, repeats: int | None = 
     return results
 
 
-def _profile(quick: bool) -> None:
+def _profile() -> None:
     """Profile one ``trilayer reproduce`` into a temporary folder; print the top of cProfile."""
     import cProfile
     import pstats
@@ -405,10 +405,10 @@ def _profile(quick: bool) -> None:
         profiler = cProfile.Profile()
         profiler.enable()
         try:
-            reproduce.run(os.path.join(tmp, "report"), quick=quick)
+            reproduce.run(os.path.join(tmp, "report"))
         finally:
             profiler.disable()
-    print(f"cProfile of one `trilayer reproduce{' --quick' if quick else ''}`, sorted by cumulative time:")
+    print("cProfile of one `trilayer reproduce`, sorted by cumulative time:")
     pstats.Stats(profiler, stream=sys.stdout).sort_stats("cumulative").print_stats(40)
 
 
@@ -442,7 +442,7 @@ def main(args: argparse.Namespace, cases: Sequence[Case]) -> int:
             print(f"trilayer bench: error: --json {error}", file=sys.stderr)
             return 2
     if getattr(args, "profile", False):
-        _profile(args.quick)
+        _profile()
         return 0
     info = machine()
     blas = ", ".join(f"{b['internal_api']} {b['version']} ({b['num_threads']} threads)"

@@ -17,7 +17,7 @@ from trilayer.runtime.model import admittance as _admittance
 from trilayer.runtime.model import identification as _identification
 from trilayer.runtime.model import params as _params
 from trilayer.runtime.model import plant as _plant
-from trilayer.runtime import qft
+from trilayer.runtime import progress, qft
 from trilayer.runtime.paper.control_problem import (SIGNAL_TIME, SPEC_NAMES, STEP_TIME, DISTURBANCE_TIME,
                                                    ControlProblem, sine_reference, square_reference)
 from trilayer.runtime.paper.designs import Design
@@ -214,16 +214,21 @@ def evaluate(prob: ControlProblem, design: Design) -> Evaluation:
     G, F = design.controller, design.prefilter
     fam = current_family(prob.family)
     loops = closed_loop_family(fam, G, F)
+    progress.report(0.0, f"{design.name}: closed-loop stability")
     stability = qft.closed_loop_stability(prob.family, G, F)
+    progress.report(0.1, f"{design.name}: frequency specs")
     effort_spec = qft.control_effort(1.0, name="noise_amplification")
     checks = qft.check_frequency_specs(
         fam, G, list(prob.frequency_specs) + [effort_spec, prob.tracking], prefilter=F)
     frequency, (effort, track) = checks[:3], checks[3:]
-    responses = {"step": simulate_family(loops, STEP_TIME, reference=1.0),
-                 "input_disturbance_step": simulate_family(loops, DISTURBANCE_TIME,
-                                                           input_disturbance=1.0),
-                 "sines": simulate_family(loops, SIGNAL_TIME, reference=sine_reference),
-                 "square": simulate_family(loops, SIGNAL_TIME, reference=square_reference)}
+    runs = {"step": (STEP_TIME, {"reference": 1.0}),
+            "input_disturbance_step": (DISTURBANCE_TIME, {"input_disturbance": 1.0}),
+            "sines": (SIGNAL_TIME, {"reference": sine_reference}),
+            "square": (SIGNAL_TIME, {"reference": square_reference})}
+    responses = {}
+    for k, (name, (t, inputs)) in enumerate(runs.items()):
+        progress.report(0.4 + 0.15 * k, f"{design.name}: {name} simulation")
+        responses[name] = simulate_family(loops, t, **inputs)
     final = np.full(loops.n_members, np.inf)
     good = np.flatnonzero(stability.stable)
     if good.size:

@@ -41,7 +41,7 @@ import numpy
 from trilayer.generated import _manifest
 from trilayer.runtime.model import identification, params
 from trilayer.runtime.model.params import Parameters
-from trilayer.runtime import atomic
+from trilayer.runtime import atomic, progress as _progress
 from trilayer.runtime.cli import DEFAULT_REPORT_FOLDER
 from trilayer.runtime.paper import errata
 from trilayer.runtime.report import control_sections, model_sections
@@ -55,9 +55,8 @@ __all__ = ["main", "run", "build", "load_parameters", "ReproduceError", "DEFAULT
 DEFAULT_OUT = DEFAULT_REPORT_FOLDER
 #: Random interior members of the plant family in a full run (the issue asks for >= 500).
 FULL_N_RANDOM = 500
-#: Random interior members in a ``--quick`` run (tests): same artefacts, the same automatic
-#: design as a full run (its design sampling does not depend on this number), a coarser final
-#: verification (fewer members in ``evaluate``).
+#: A reduced sampling for development tools (``figures_timing``); ``reproduce`` itself always
+#: verifies on the full sampling (its former ``--quick`` saved little once the run took seconds).
 QUICK_N_RANDOM = 50
 
 _PROG = "trilayer reproduce"
@@ -80,7 +79,7 @@ def main(args: argparse.Namespace) -> int:
     """
     tick = _Progress(_N_STAGES)
     try:
-        run(args.out, params_file=args.params, quick=args.quick, progress=tick)
+        run(args.out, params_file=args.params, progress=tick)
     except ReproduceError as error:
         print(f"{_PROG}: error: {_one_line(str(error))}", file=sys.stderr, flush=True)
         return 2
@@ -93,6 +92,11 @@ def main(args: argparse.Namespace) -> int:
               file=sys.stderr, flush=True)
         return 1
     return 0
+
+
+def _short(stage: str) -> str:
+    """A stage's name for heartbeat and timing lines: up to its first comma or parenthesis."""
+    return stage.split(",")[0].split(" (")[0].split(";")[0][:60]
 
 
 def _one_line(text: str) -> str:
@@ -131,25 +135,47 @@ def _check_out(out: str | os.PathLike) -> pathlib.Path:
 
 
 class _Progress:
-    """One line per stage on stdout, flushed, with the time since the start."""
+    """One line per stage on stdout, flushed, with the time since the start; a heartbeat
+    (:mod:`trilayer.runtime.progress`) every 5 s inside each stage; the CPU seconds of every
+    finished stage in ``cpu`` (stage -> s) and at the start of the next line."""
 
     def __init__(self, n_stages: int, stream: Any = None) -> None:
         self.n, self.k, self.t0 = n_stages, 0, time.perf_counter()
         self.stream = sys.stdout if stream is None else stream
         self.stage = "reading the parameters"
+        self.cpu: dict[str, float] = {}
+        self._cpu0 = time.process_time()
+        self._beat: _progress.Heartbeat | None = None
 
     def __call__(self, stage: str) -> None:
+        done = self.finish()
         self.k += 1
         self.stage = stage
-        print(f"{_PROG}: [{self.k}/{self.n}] {stage} (t = {self.elapsed():.1f} s)",
+        print(f"{_PROG}: [{self.k}/{self.n}] {stage} (t = {self.elapsed():.1f} s{done})",
               file=self.stream, flush=True)
+        self._beat = _progress.Heartbeat(_short(stage),
+                                         out=lambda line: print(line, file=self.stream, flush=True))
+        self._beat.start()
+
+    def finish(self) -> str:
+        """End the current stage: stop its heartbeat, record its CPU seconds; returns
+        ``"; previous stage x.x CPU-s"`` (empty before the first stage)."""
+        if self._beat is not None:
+            self._beat.stop()
+            self._beat = None
+        now = time.process_time()
+        cpu, self._cpu0 = now - self._cpu0, now
+        if self.k == 0:
+            return ""
+        self.cpu[self.stage] = self.cpu.get(self.stage, 0.0) + cpu
+        return f"; previous stage {cpu:.1f} CPU-s"
 
     def elapsed(self) -> float:
         return time.perf_counter() - self.t0
 
 
 def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike | None = None,
-        quick: bool = False, progress: Callable[[str], None] | None = None) -> pathlib.Path:
+        progress: Callable[[str], None] | None = None) -> pathlib.Path:
     """Compute everything and write the report folder ``out`` (replaced only when complete).
 
     Parameters
@@ -158,10 +184,9 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
         output folder.
     params_file : str or os.PathLike, optional
         TOML parameter file; default the paper's parameters.
-    quick : bool
-        reduced sampling of the plant family (same artefacts).
     progress : callable, optional
-        called with one line per stage; default prints to stdout.
+        called with one line per stage; default prints to stdout (with a heartbeat every 5 s
+        and the CPU seconds of each stage).
 
     Returns
     -------
@@ -176,16 +201,22 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
     p = load_parameters(params_file)
     path = _check_out(out)
     tick = _Progress(_N_STAGES) if progress is None else progress
-    report = build(p, quick=quick, progress=tick,
-                   params_source="the paper's Tables 1 and 3 (trilayer.runtime.model.params.paper)"
-                   if params_file is None else f"the file {params_file}")
-    tick(f"writing {path}")
     try:
+        report = build(p, progress=tick,
+                       params_source="the paper's Tables 1 and 3 (trilayer.runtime.model.params.paper)"
+                       if params_file is None else f"the file {params_file}")
+        tick(f"writing {path}")
         report.write(path)
     except atomic.TargetError as error:  # another run started writing there meanwhile
         raise ReproduceError(f"--out {error}") from None
+    finally:
+        if isinstance(tick, _Progress):
+            tick.finish()  # stops the heartbeat, also when a stage fails
     if isinstance(tick, _Progress):
-        print(f"{_PROG}: wrote {path.resolve()} in {tick.elapsed():.1f} s", flush=True)
+        print(f"{_PROG}: wrote {path.resolve()} in {tick.elapsed():.1f} s, "
+              f"{time.process_time():.1f} CPU-s in all (" + "; ".join(
+                  f"{_short(stage)} {cpu:.1f}" for stage, cpu in tick.cpu.items())
+              + ")", flush=True)
     return path
 
 
@@ -196,16 +227,13 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
 _N_STAGES = 6  # 3 control stages, Golubev + errata, model sections, writing
 
 
-def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None] = print,
+def build(p: Parameters, *, progress: Callable[[str], None] = print,
           params_source: str = "") -> Report:
     """All sections of the report, computed with ``p`` (nothing is written).
 
     Parameters
     ----------
     p : Parameters
-    quick : bool
-        reduced sampling of the plant family in the final verification of the control part
-        (``QUICK_N_RANDOM`` random members); the designs are the full run's.
     progress : callable
         called once per stage with a short description.
     params_source : str
@@ -216,7 +244,7 @@ def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None]
     Report
     """
     t0 = time.perf_counter()
-    control = _control_results(p, quick, progress)
+    control = _control_results(p, progress)
     progress("admittance: Golubev interval model; the errata list, symbolic and numeric")
     golubev = identification.golubev(p)
     findings = errata.collect(p, golubev_result=golubev)
@@ -232,20 +260,17 @@ def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None]
     model_sections.fem_section(report, p, golubev)
     control_sections.control_section(report, control)
     model_sections.errata_section(report, findings)
-    _provenance_section(report, p, quick, params_source, time.perf_counter() - t0, control.notes)
+    _provenance_section(report, p, params_source, time.perf_counter() - t0, control.notes,
+                        getattr(progress, "cpu", {}))
     return report
 
 
-def _control_results(p: Parameters, quick: bool, progress: Callable[[str], None]) -> ControlResults:
+def _control_results(p: Parameters, progress: Callable[[str], None]) -> ControlResults:
     """The control problem, both designs, their evaluations and figures (3 stages)."""
     from trilayer.runtime.paper import actuator_control as ac
 
-    n_random = QUICK_N_RANDOM if quick else FULL_N_RANDOM
-    progress(("control (--quick: reduced sampling, {n} random members instead of {full}; the "
-              "automatic design is the full one): " if quick else "control: ").format(
-                  n=QUICK_N_RANDOM, full=FULL_N_RANDOM)
-             + "plant family, dense sampling, the paper's Eq. (40)/(41) on it")
-    prob = ac.problem(p, n_random=n_random)
+    progress("control: plant family, dense sampling, the paper's Eq. (40)/(41) on it")
+    prob = ac.problem(p, n_random=FULL_N_RANDOM)
     paper = ac.paper_design()
     evaluations = {"paper": ac.evaluate(prob, paper)}
 
@@ -273,8 +298,8 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
-def _provenance_section(report: Report, p: Parameters, quick: bool, params_source: str,
-                        seconds: float, notes: Sequence[str]) -> None:
+def _provenance_section(report: Report, p: Parameters, params_source: str,
+                        seconds: float, notes: Sequence[str], cpu: dict[str, float]) -> None:
     import control
     import scipy
 
@@ -285,12 +310,10 @@ def _provenance_section(report: Report, p: Parameters, quick: bool, params_sourc
         f"trilayer.generated were emitted by sympy {_manifest.SYMPY_VERSION} from the derive/ "
         f"sources with SHA-256 {_manifest.DERIVE_SOURCES_SHA256}; the runtime never imports sympy. "
         f"Parameters: {params_source or 'given by the caller'}; "
-        "sampling: " + (f"quick (reduced sampling: {QUICK_N_RANDOM} random family members in "
-                        f"the final verification instead of {FULL_N_RANDOM}; the automatic design "
-                        "is the full run's)" if quick else
-                        f"full ({FULL_N_RANDOM} random family members)")
-        + f". Computed in {seconds:.1f} s; rerun with: trilayer reproduce [--out DIR] "
-        "[--params FILE].")
+        f"sampling: {FULL_N_RANDOM} random family members and the vertices. Computed in "
+        f"{seconds:.1f} s" + ("" if not cpu else " (CPU seconds per stage: " + "; ".join(
+            f"{_short(stage)} {t:.1f}" for stage, t in cpu.items()) + ")")
+        + "; rerun with: trilayer reproduce [--out DIR] [--params FILE].")
     report.table("parameters", "Parameter set of this run (SI units)", ["name", "value", "unit",
                                                                          "meaning"],
                  [[name, getattr(p, name), info["unit"], info["doc"]]
