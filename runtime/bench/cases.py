@@ -7,6 +7,7 @@ shrinks them for the tests.
 
 from __future__ import annotations
 
+import math
 import pathlib
 import subprocess
 import sys
@@ -378,6 +379,52 @@ def _case_bounds(quick: bool, repeats: int) -> CaseResult:
              f"extrapolated per frequency; its grids hold {flips} allowed/forbidden crossings")
 
 
+def _case_tracking(quick: bool, repeats: int) -> CaseResult:
+    from trilayer.runtime import qft
+
+    n, n_phase = (200, 37) if quick else (1000, 145)
+    rng = numpy.random.default_rng(11)
+    # a non-convex template (a crescent over 200 deg of relative phase, as a resonance makes)
+    template = (1.0 + 0.5 * rng.random(n)) * numpy.exp(1j * numpy.deg2rad(rng.uniform(-100, 100, n)))
+    phases = numpy.linspace(-360.0, 0.0, n_phase)
+    delta = 6.0
+
+    def package() -> numpy.ndarray:
+        return qft.tracking_bound(template, 1.0 + 0j, delta, phases).intervals
+
+    def best() -> list:
+        return plain.tracking_every_pair(template, 1.0 + 0j, delta, phases)
+
+    side = measure_side_by_side({"package": package, "best": best}, max(1, repeats // 2))
+    (package_t, allowed), (best_t, forbidden) = side["package"], side["best"]
+
+    def disagreement() -> float:
+        # the package's allowed intervals are the complement of the merged forbidden ones:
+        # compare the finite edges of both, phase by phase (dB)
+        worst = 0.0
+        for p, f in enumerate(forbidden):
+            edges_f = numpy.sort(f[numpy.isfinite(f)])
+            iv = allowed[p][allowed[p, :, 0] < allowed[p, :, 1]]
+            edges_a = numpy.sort(iv[numpy.isfinite(iv)])
+            if edges_f.size != edges_a.size:
+                return math.inf
+            worst = max(worst, float(numpy.abs(edges_f - edges_a).max(initial=0.0)))
+        return worst
+
+    return CaseResult(
+        name="tracking_bound", work=n * n_phase, unit="point x phase",
+        package=package_t, best=best_t, naive=None, floor=None,
+        agreement=disagreement(), tolerance=1e-9, best_agreement=0.0,
+        metric="max difference (dB) of the bound edges from the every-pair union",
+        peak_memory_bytes=peak_memory(package),
+        note=f"one {n}-point non-convex template (a crescent over 200 deg of relative phase), "
+             f"{n_phase} phases, 6 dB spread. Best plain: the union of the forbidden intervals "
+             f"of all n (n - 1) = {n * (n - 1)} ordered pairs (the textbook pair quadratics), "
+             "vectorised over the pairs of each phase; it is the reference. Package: the same "
+             "pair formula on the pairs (nearest, farthest) of P0/P along each phase ray only, "
+             "which cover that union exactly")
+
+
 # --------------------------------------------------------------------------------------------
 # case: batched closed-loop time simulation
 # --------------------------------------------------------------------------------------------
@@ -504,6 +551,8 @@ CASES: tuple[Case, ...] = (
          _case_fem_eigen),
     Case("bounds", "QFT bounds, 1000-point template x 360 phases x 40 frequencies x 4 specs",
          _case_bounds),
+    Case("tracking_bound", "QFT tracking bound, 1000-point non-convex template x 145 phases",
+         _case_tracking),
     Case("closed_loop_simulation", "closed-loop step responses of 500 members (QFT toolbox "
          "Example 1)", _case_simulation),
     Case("closed_loop_simulation_paper", "closed-loop step responses of 500 members of the "

@@ -13,7 +13,7 @@ import numpy
 import scipy.linalg
 
 __all__ = ["family_response", "modal_arithmetic_floor", "element_matrices", "write_floor",
-           "tip_mass_eigen", "bounds_at_frequency", "closed_loop_step", "ss_arrays", "sos_ss_arrays"]
+           "tip_mass_eigen", "bounds_at_frequency", "tracking_every_pair", "closed_loop_step", "ss_arrays", "sos_ss_arrays"]
 
 
 # --- plant-family frequency response ----------------------------------------------------------
@@ -170,6 +170,45 @@ def bounds_at_frequency(template: numpy.ndarray, nominal: complex, spec: str, we
     out = numpy.stack([numpy.take_along_axis(numpy.where(valid, gap_lo, numpy.inf), rank, 0),
                        numpy.take_along_axis(numpy.where(valid, gap_hi, -numpy.inf), rank, 0)], -1)
     return numpy.moveaxis(out, 0, 1)
+
+
+def tracking_every_pair(template: numpy.ndarray, nominal: complex, delta_db: float,
+                        phases_deg: numpy.ndarray) -> list[numpy.ndarray]:
+    """Forbidden open-loop magnitudes (dB) of a tracking spread ``delta_db``, per phase.
+
+    The textbook route: for every ordered pair of template points ``(i, k)``, ``|T_i| <= D |T_k|``
+    is a quadratic inequality in ``m = |L0|`` (negative leading coefficient), whose forbidden
+    set is the open interval between its roots; the bound is their union, merged after a sort
+    per phase. Vectorised over all ``n (n - 1)`` pairs of one phase. Returns per phase the
+    merged forbidden intervals ``(n_intervals, 2)`` in dB.
+    """
+    rel = template / nominal
+    r, th = numpy.abs(rel), numpy.angle(rel)
+    i, k = numpy.nonzero(~numpy.eye(rel.size, dtype=bool))
+    d2 = 10.0 ** (delta_db / 10.0)
+    ri, rk = r[i], r[k]
+    a = ri * ri * rk * rk * (1.0 - d2)
+    c = ri * ri - d2 * rk * rk
+    out = []
+    for phi in numpy.deg2rad(phases_deg):
+        b = 2.0 * ri * rk * (ri * numpy.cos(phi + th[k]) - d2 * rk * numpy.cos(phi + th[i]))
+        disc = b * b - 4.0 * a * c
+        root = numpy.sqrt(numpy.maximum(disc, 0.0))
+        q = -0.5 * (b + numpy.copysign(root, b))
+        with numpy.errstate(divide="ignore", invalid="ignore"):
+            lo, hi = numpy.minimum(q / a, c / q), numpy.maximum(q / a, c / q)
+        keep = (disc > 0) & (q != 0) & (hi > 0)
+        with numpy.errstate(divide="ignore"):
+            lo, hi = 20 * numpy.log10(numpy.maximum(lo[keep], 0.0)), 20 * numpy.log10(hi[keep])
+        if lo.size == 0:
+            out.append(numpy.zeros((0, 2)))
+            continue
+        order = numpy.argsort(lo)
+        lo, hi = lo[order], numpy.maximum.accumulate(hi[order])
+        new = numpy.concatenate([[True], lo[1:] > hi[:-1]])  # a gap before this interval
+        ends = numpy.append(hi[numpy.flatnonzero(new)[1:] - 1], hi[-1])
+        out.append(numpy.stack([lo[new], ends], axis=-1))
+    return out
 
 
 # --- closed-loop step responses --------------------------------------------------------------
