@@ -20,6 +20,7 @@ from trilayer.runtime import bench, cli
 STATED_TOLERANCE = {
     "family_response": 1e-10,     # response() vs python-control evaluation of the same member
     "bounds": 0.25,               # dB: within the 0.25 dB Nichols grid step
+    "tracking_bound": 1e-9,       # dB: the bound edges vs the every-pair union (identical in practice)
     "closed_loop_simulation": 1e-6,  # of the signal amplitude
     # the paper's loop: Eq. (40) has G(inf)/G(0) ~ 1e11, so every double-precision state-space
     # simulation of it is off by ~1e-5 of the amplitude (exact mpmath step of one member: batched

@@ -24,7 +24,7 @@ from trilayer.runtime.paper.designs import Design
 from trilayer.runtime.paper.tables import (DISTURBANCE_BAND, TIP_MASS_RANGE, table2_printed)
 from trilayer.runtime.qft import (ClosedLoopFamily, Controller, FamilyTimeResponse, StateSpaceFamily, closed_loop_family, simulate_family)
 
-__all__ = ['current_family', 'open_loop', 'Evaluation', 'evaluate', 'design_json', 'comparison_rows', 'DistributedCheck', 'distributed_check', 'DISTRIBUTED_BOX']
+__all__ = ['current_family', 'open_loop', 'Evaluation', 'evaluate', 'design_json', 'load_design', 'comparison_rows', 'DistributedCheck', 'distributed_check', 'DISTRIBUTED_BOX']
 
 # --------------------------------------------------------------------------------------------
 # evaluation
@@ -297,6 +297,43 @@ def design_json(prob: ControlProblem, design: Design, evaluation: Evaluation) ->
             "controller": zpk(design.controller), "prefilter": zpk(design.prefilter),
             "checks": {k: {"required": v["required"], "achieved": v["achieved"]}
                        for k, v in evaluation.checks.items()}}
+
+
+def load_design(path: Any, name: str = "automatic") -> Design:
+    """The design written to a ``design.json`` (:func:`design_json`) or to any JSON file with
+    its ``"controller"`` and ``"prefilter"`` entries, rebuilt with ``Controller.from_zpk``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        the JSON file.
+    name : str
+        name of the returned design.
+
+    Returns
+    -------
+    Design
+        ``info`` says where it was read from.
+
+    Raises
+    ------
+    ValueError
+        if the file has no valid ``controller`` / ``prefilter`` zpk entries (the message names
+        the file).
+    """
+    import json
+    import pathlib
+
+    path = pathlib.Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        G, F = (Controller.from_zpk([complex(*z) for z in data[k]["zeros"]],
+                                    [complex(*p) for p in data[k]["poles"]], data[k]["gain"])
+                for k in ("controller", "prefilter"))
+    except (OSError, KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{path}: not a design file with controller and prefilter zeros, poles "
+                         f"and gain ({type(error).__name__}: {error})") from None
+    return Design(name, G, F, {"loaded_from": str(path)})
 
 
 _COST_ROWS = (("G_1e4", "|G(j 1e4)|, V/mm"), ("G_1e5", "|G(j 1e5)|, V/mm"),
