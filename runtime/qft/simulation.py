@@ -362,28 +362,53 @@ def simulate_family(system: ClosedLoopFamily, t: np.ndarray, reference: Signal =
     m, nx, nt = system.n_members, system.a.shape[0], t.size
     z = np.einsum("mqk,kt->qmt", d, w)  # feedthrough part of every output
     if active.size and nx:
-        wa = w[active]
         phi, g0, g1 = system.discretised(dt, hold)
-        g0, g1 = g0[:, :, active], g1[:, :, active]
-        x = np.zeros((m, nx, 1))
-        nxt = np.empty_like(x)
-        for start in range(0, nt - 1, block):
-            stop = min(start + block, nt - 1)  # steps start -> start+1, ..., stop-1 -> stop
-            # input terms of the whole block at once, laid out (step, member, state, 1) so that
-            # every step below reads and writes contiguous memory
-            drive = np.einsum("mnk,kt->tmn", g0, wa[:, start:stop])
-            if hold == "foh":
-                drive += np.einsum("mnk,kt->tmn", g1, wa[:, start + 1:stop + 1])
-            drive = drive[..., None]
-            states = np.empty((stop - start, m, nx))
-            for j in range(stop - start):
-                np.matmul(phi, x, out=nxt)
-                nxt += drive[j]
-                x, nxt = nxt, x
-                states[j] = x[..., 0]
-            z[:, :, start + 1:stop + 1] += np.einsum("mqn,tmn->qmt", c, states)
+        _propagate(z, c, phi, g0[:, :, active], g1[:, :, active] if hold == "foh" else None,
+                   w[active], block)
     return FamilyTimeResponse(time=t, output=z[0], control=z[1], error=z[2], extra=z[3:],
                               inputs=w, hold=hold)
+
+
+#: Floats of one member chunk's step matrix: chunks this small stay in the CPU cache for all
+#: time steps (measured on the 2-core machine: 0.57 us per member and step in chunks of 64
+#: members of 43 states, 0.94 us with all 628 members at once, which streams 8 MB per step).
+_CHUNK_FLOATS = 2**17
+
+
+def _propagate(z: np.ndarray, c: np.ndarray, phi: np.ndarray, g0: np.ndarray, g1: np.ndarray | None,
+               w: np.ndarray, block: int) -> None:
+    """Add ``C x`` of the recursion ``x[j+1] = phi x[j] + g0 w[j] (+ g1 w[j+1])``, ``x[0] = 0``,
+    to the outputs ``z`` (q, m, n_t), in place.
+
+    One matrix-vector product per step does the whole update: each member's step matrix is
+    ``[phi | g0 | g1]`` and its vector ``[x[j]; w[j]; w[j+1]]``, the inputs written into the
+    vectors of a whole block of steps beforehand; members go in chunks that stay in cache, time
+    steps in blocks whose outputs are one batched matrix product.
+    """
+    m, nx = phi.shape[:2]
+    steps = [phi, g0] + ([] if g1 is None else [g1])
+    width = nx + sum(g.shape[2] for g in steps[1:])
+    chunk = max(1, _CHUNK_FLOATS // (nx * width))
+    nt = w.shape[1]
+    for lo in range(0, m, chunk):
+        rows = slice(lo, min(lo + chunk, m))
+        step = np.concatenate([g[rows] for g in steps], axis=2)  # (mc, nx, width)
+        ct = np.ascontiguousarray(np.swapaxes(c[rows], 1, 2))    # (mc, nx, q)
+        x = np.zeros((step.shape[0], nx, 1))
+        for start in range(0, nt - 1, block):
+            stop = min(start + block, nt - 1)  # steps start -> start+1, ..., stop-1 -> stop
+            v = np.empty((stop - start + 1, step.shape[0], width, 1))
+            v[0, :, :nx] = x
+            col = nx
+            for shift, g in zip((0, 1), steps[1:]):  # w[j] beside x[j], then w[j+1] (foh)
+                k = g.shape[2]
+                v[:stop - start, :, col:col + k, 0] = w[:, start + shift:stop + shift].T[:, None, :]
+                col += k
+            for j in range(stop - start):
+                np.matmul(step, v[j], out=v[j + 1, :, :nx])
+            x = v[-1, :, :nx].copy()
+            states = np.swapaxes(v[1:, :, :nx, 0], 0, 1)        # (mc, steps, nx), a view
+            z[:, rows, start + 1:stop + 1] += np.moveaxis(np.matmul(states, ct), 2, 0)
 # ---------------------------------------------------------------------------------------------
 # Time-domain metrics
 # ---------------------------------------------------------------------------------------------
