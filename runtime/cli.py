@@ -73,6 +73,10 @@ def _add_reproduce(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--params", default=None, metavar="FILE",
                         help="TOML parameter file (see trilayer.runtime.model.params.load); default: "
                              "the paper's Tables 1 and 3")
+    parser.add_argument("--notebooks", action="store_true",
+                        help="also execute the notebooks (source checkout) and publish them as "
+                             "notebooks/*.html linked from the report (opt-in: costs their run time; "
+                             "needs the notebooks extra)")
     parser.add_argument("--debug", action="store_true",
                         help="show the traceback when a stage fails (default: one line)")
     parser.set_defaults(handler=_reproduce)

@@ -79,7 +79,8 @@ def main(args: argparse.Namespace) -> int:
     """
     tick = _Progress(_N_STAGES)
     try:
-        run(args.out, params_file=args.params, progress=tick)
+        run(args.out, params_file=args.params, progress=tick,
+            notebooks=getattr(args, "notebooks", False))
     except ReproduceError as error:
         print(f"{_PROG}: error: {_one_line(str(error))}", file=sys.stderr, flush=True)
         return 2
@@ -175,7 +176,7 @@ class _Progress:
 
 
 def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike | None = None,
-        progress: Callable[[str], None] | None = None) -> pathlib.Path:
+        progress: Callable[[str], None] | None = None, notebooks: bool = False) -> pathlib.Path:
     """Compute everything and write the report folder ``out`` (replaced only when complete).
 
     Parameters
@@ -187,6 +188,9 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
     progress : callable, optional
         called with one line per stage; default prints to stdout (with a heartbeat every 5 s
         and the CPU seconds of each stage).
+    notebooks : bool
+        also execute the notebooks and publish them as ``notebooks/*.html``, linked from the
+        report (:mod:`trilayer.runtime.report.notebooks`; costs their own run time).
 
     Returns
     -------
@@ -202,7 +206,7 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
     path = _check_out(out)
     tick = _Progress(_N_STAGES) if progress is None else progress
     try:
-        report = build(p, progress=tick,
+        report = build(p, progress=tick, notebooks=notebooks,
                        params_source="the paper's Tables 1 and 3 (trilayer.runtime.model.params.paper)"
                        if params_file is None else f"the file {params_file}")
         tick(f"writing {path}")
@@ -228,7 +232,7 @@ _N_STAGES = 6  # 3 control stages, Golubev + errata, model sections, writing
 
 
 def build(p: Parameters, *, progress: Callable[[str], None] = print,
-          params_source: str = "") -> Report:
+          params_source: str = "", notebooks: bool = False) -> Report:
     """All sections of the report, computed with ``p`` (nothing is written).
 
     Parameters
@@ -238,6 +242,8 @@ def build(p: Parameters, *, progress: Callable[[str], None] = print,
         called once per stage with a short description.
     params_source : str
         where ``p`` came from (stated in the report).
+    notebooks : bool
+        add the executed notebooks (see :func:`run`).
 
     Returns
     -------
@@ -260,6 +266,10 @@ def build(p: Parameters, *, progress: Callable[[str], None] = print,
     model_sections.fem_section(report, p, golubev)
     control_sections.control_section(report, control)
     model_sections.errata_section(report, findings)
+    if notebooks:
+        from trilayer.runtime.report import notebooks as nb
+
+        nb.notebooks_section(report, nb.render(progress=progress))
     _provenance_section(report, p, params_source, time.perf_counter() - t0, control.notes,
                         getattr(progress, "cpu", {}))
     return report
