@@ -280,3 +280,29 @@ def test_the_automatic_design_meets_every_spec_and_each_stage_reports_its_cpu_ti
     rows = {r["spec"]: r for r in _read_csv(run["out"] / "tables" / "design_comparison.csv")}
     failed = {k: r["automatic"] for k, r in rows.items() if r["automatic passed"] != "True"}
     assert not failed, failed
+
+
+def test_published_notebooks_read_this_runs_design(monkeypatch):
+    # reproduce --notebooks hands its automatic design to the qft_actuator notebook
+    # (TRILAYER_DESIGN_JSON) instead of letting it design again
+    import os
+    import types
+
+    from trilayer.runtime.report import notebooks
+    from trilayer.runtime.report.html import Report
+
+    seen = {}
+
+    def fake_render(progress=None):
+        seen["design"] = actuator_control.load_design(os.environ["TRILAYER_DESIGN_JSON"])
+        return []
+
+    monkeypatch.setattr(notebooks, "render", fake_render)
+    monkeypatch.setattr(notebooks, "notebooks_section", lambda report, pages: None)
+    monkeypatch.delenv("TRILAYER_DESIGN_JSON", raising=False)
+    paper = actuator_control.paper_design()
+    reproduce._notebooks_section(Report("x"), types.SimpleNamespace(designs={"automatic": paper}))
+    omega = np.logspace(-1, 5, 50)
+    for got, want in ((seen["design"].controller, paper.controller), (seen["design"].prefilter, paper.prefilter)):
+        np.testing.assert_allclose(got.at_omega(omega), want.at_omega(omega), rtol=1e-10)
+    assert "TRILAYER_DESIGN_JSON" not in os.environ

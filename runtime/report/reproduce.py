@@ -267,12 +267,40 @@ def build(p: Parameters, *, progress: Callable[[str], None] = print,
     control_sections.control_section(report, control)
     model_sections.errata_section(report, findings)
     if notebooks:
-        from trilayer.runtime.report import notebooks as nb
-
-        nb.notebooks_section(report, nb.render(progress=progress))
+        _notebooks_section(report, control)
     _provenance_section(report, p, params_source, time.perf_counter() - t0, control.notes,
                         getattr(progress, "cpu", {}))
     return report
+
+
+def _notebooks_section(report: Report, control: ControlResults) -> None:
+    """Execute and publish the notebooks; ``qft_actuator`` reads this run's automatic design
+    (``TRILAYER_DESIGN_JSON``) instead of designing it again."""
+    import json
+    import tempfile
+
+    from trilayer.runtime.report import notebooks as nb
+
+    design = control.designs["automatic"]
+
+    def zpk(c: Any) -> dict[str, Any]:
+        return {"zeros": [[float(z.real), float(z.imag)] for z in c.zeros],
+                "poles": [[float(q.real), float(q.imag)] for q in c.poles], "gain": float(c.gain)}
+
+    old = os.environ.get("TRILAYER_DESIGN_JSON")
+    with tempfile.TemporaryDirectory(prefix="trilayer-design-") as tmp:
+        path = pathlib.Path(tmp) / "design.json"
+        path.write_text(json.dumps({"controller": zpk(design.controller),
+                                    "prefilter": zpk(design.prefilter)}), encoding="utf-8")
+        os.environ["TRILAYER_DESIGN_JSON"] = str(path)
+        try:
+            pages = nb.render(progress=lambda line: print(f"    {line}", flush=True))
+        finally:
+            if old is None:
+                os.environ.pop("TRILAYER_DESIGN_JSON", None)
+            else:
+                os.environ["TRILAYER_DESIGN_JSON"] = old
+    nb.notebooks_section(report, pages)
 
 
 def _control_results(p: Parameters, progress: Callable[[str], None]) -> ControlResults:
