@@ -17,14 +17,14 @@ from trilayer.runtime.model import admittance as _admittance
 from trilayer.runtime.model import identification as _identification
 from trilayer.runtime.model import params as _params
 from trilayer.runtime.model import plant as _plant
-from trilayer.runtime import qft
+from trilayer.runtime import progress, qft
 from trilayer.runtime.paper.control_problem import (SIGNAL_TIME, SPEC_NAMES, STEP_TIME, DISTURBANCE_TIME,
                                                    ControlProblem, sine_reference, square_reference)
 from trilayer.runtime.paper.designs import Design
 from trilayer.runtime.paper.tables import (DISTURBANCE_BAND, TIP_MASS_RANGE, table2_printed)
 from trilayer.runtime.qft import (ClosedLoopFamily, Controller, FamilyTimeResponse, StateSpaceFamily, closed_loop_family, simulate_family)
 
-__all__ = ['current_family', 'open_loop', 'Evaluation', 'evaluate', 'design_json', 'comparison_rows', 'DistributedCheck', 'distributed_check', 'DISTRIBUTED_BOX']
+__all__ = ['current_family', 'open_loop', 'Evaluation', 'evaluate', 'design_json', 'load_design', 'comparison_rows', 'DistributedCheck', 'distributed_check', 'DISTRIBUTED_BOX']
 
 # --------------------------------------------------------------------------------------------
 # evaluation
@@ -214,16 +214,21 @@ def evaluate(prob: ControlProblem, design: Design) -> Evaluation:
     G, F = design.controller, design.prefilter
     fam = current_family(prob.family)
     loops = closed_loop_family(fam, G, F)
+    progress.report(0.0, f"{design.name}: closed-loop stability")
     stability = qft.closed_loop_stability(prob.family, G, F)
+    progress.report(0.1, f"{design.name}: frequency specs")
     effort_spec = qft.control_effort(1.0, name="noise_amplification")
     checks = qft.check_frequency_specs(
         fam, G, list(prob.frequency_specs) + [effort_spec, prob.tracking], prefilter=F)
     frequency, (effort, track) = checks[:3], checks[3:]
-    responses = {"step": simulate_family(loops, STEP_TIME, reference=1.0),
-                 "input_disturbance_step": simulate_family(loops, DISTURBANCE_TIME,
-                                                           input_disturbance=1.0),
-                 "sines": simulate_family(loops, SIGNAL_TIME, reference=sine_reference),
-                 "square": simulate_family(loops, SIGNAL_TIME, reference=square_reference)}
+    runs = {"step": (STEP_TIME, {"reference": 1.0}),
+            "input_disturbance_step": (DISTURBANCE_TIME, {"input_disturbance": 1.0}),
+            "sines": (SIGNAL_TIME, {"reference": sine_reference}),
+            "square": (SIGNAL_TIME, {"reference": square_reference})}
+    responses = {}
+    for k, (name, (t, inputs)) in enumerate(runs.items()):
+        progress.report(0.4 + 0.15 * k, f"{design.name}: {name} simulation")
+        responses[name] = simulate_family(loops, t, **inputs)
     final = np.full(loops.n_members, np.inf)
     good = np.flatnonzero(stability.stable)
     if good.size:
@@ -292,6 +297,43 @@ def design_json(prob: ControlProblem, design: Design, evaluation: Evaluation) ->
             "controller": zpk(design.controller), "prefilter": zpk(design.prefilter),
             "checks": {k: {"required": v["required"], "achieved": v["achieved"]}
                        for k, v in evaluation.checks.items()}}
+
+
+def load_design(path: Any, name: str = "automatic") -> Design:
+    """The design written to a ``design.json`` (:func:`design_json`) or to any JSON file with
+    its ``"controller"`` and ``"prefilter"`` entries, rebuilt with ``Controller.from_zpk``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        the JSON file.
+    name : str
+        name of the returned design.
+
+    Returns
+    -------
+    Design
+        ``info`` says where it was read from.
+
+    Raises
+    ------
+    ValueError
+        if the file has no valid ``controller`` / ``prefilter`` zpk entries (the message names
+        the file).
+    """
+    import json
+    import pathlib
+
+    path = pathlib.Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        G, F = (Controller.from_zpk([complex(*z) for z in data[k]["zeros"]],
+                                    [complex(*p) for p in data[k]["poles"]], data[k]["gain"])
+                for k in ("controller", "prefilter"))
+    except (OSError, KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{path}: not a design file with controller and prefilter zeros, poles "
+                         f"and gain ({type(error).__name__}: {error})") from None
+    return Design(name, G, F, {"loaded_from": str(path)})
 
 
 _COST_ROWS = (("G_1e4", "|G(j 1e4)|, V/mm"), ("G_1e5", "|G(j 1e5)|, V/mm"),
