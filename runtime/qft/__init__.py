@@ -23,6 +23,7 @@ module              concept
 ``simulation``      batched time simulation and step metrics
 ``checks``          dense checks of a finished design (:func:`check_design`)
 ``plots``           Nichols charts and family plots
+``shaping_page``    the interactive loop-shaping page (HTML text; ``trilayer shape``)
 ==================  =====================================================================
 
 Flow: templates -> specs -> bounds -> shape_loop (iterate_loop_shaping) -> design_prefilter ->
@@ -46,11 +47,12 @@ from .prefilter import *  # noqa: F401,F403
 from .simulation import *  # noqa: F401,F403
 from .checks import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
-from . import (checks, controller, delay, elements, families, horowitz, interval, iteration, loopshape, plots, prefilter,
-               realisation, simulation, specs, stability, templates, validation)
+from .shaping_page import *  # noqa: F401,F403
+from . import (checks, controller, delay, elements, families, horowitz, interval, iteration, loopshape, plots,
+               prefilter, realisation, shaping_page, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
-MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay, stability,
-           loopshape, iteration, prefilter, simulation, checks, plots)
+MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
+           stability, loopshape, iteration, prefilter, simulation, checks, plots, shaping_page)
 
 __all__ = [name for module in MODULES for name in module.__all__]
