@@ -194,3 +194,26 @@ def test_template_with_disk_carries_its_radius_into_bounds():
     assert any(not np.array_equal(x.intervals, y.intervals) for x, y in zip(a.combined, plain.combined))
     with pytest.raises(ValueError, match="disk_radius"):
         tpl.with_disk(1.5)
+
+
+@pytest.mark.parametrize("rho", [0.1, 0.3, 0.6])
+def test_disk_stability_bound_ends_are_active_for_the_analytic_worst_plant(rho):
+    """Independent reference: over the disk L = c (1 + delta), T = 1 - 1/(1 + L) fills a disk
+    (Moebius image) with centre 1 - conj(g)/(|g|^2 - r^2) and radius r/(|g|^2 - r^2),
+    g = 1 + c, r = rho |c|; so max |T| = |centre| + radius. At every finite interval end the
+    worst plant of the disk sits exactly on the spec (measured: 3e-14 dB)."""
+    template, nominal = resonance(9.5)
+    for w in (0.8, 1.3, 3.0):
+        iv = bound(template, nominal, "stability", w, GRID, disk_radius=rho).intervals
+        rows, cols = np.nonzero(iv[..., 0] < iv[..., 1])
+        for edge in (0, 1):
+            m = iv[rows, cols, edge]
+            fin = np.isfinite(m)
+            if not fin.any():
+                continue
+            c = (10 ** (m[fin] / 20) * np.exp(1j * np.deg2rad(GRID[rows[fin]])))[:, None] * template / nominal
+            g, r = 1 + c, rho * np.abs(c)
+            den = np.abs(g) ** 2 - r ** 2
+            t_max = np.where(den > 0, np.abs(1 - np.conj(g) / np.where(den > 0, den, 1.0))
+                             + r / np.where(den > 0, den, 1.0), np.inf).max(axis=1)
+            assert np.max(np.abs(20 * np.log10(t_max / w))) < 1e-10
