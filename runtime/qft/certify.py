@@ -10,7 +10,7 @@ A *box plant* (:class:`BoxPlant`) is an uncertain family given as a box of param
 * ``evaluate(x, omega)`` - the value of single members at single frequencies, by an independent
   path (used for lower bounds and to check counterexamples).
 
-:func:`certify` runs a branch and bound per closed-loop spec over *cells* (a parameter sub-box
+:func:`certify_specs` runs a branch and bound per closed-loop spec over *cells* (a parameter sub-box
 times a frequency interval). A cell's upper bound comes from the enclosures of ``P``, ``G`` and
 the weight: ``|L/(1+L)|`` and ``|1/(1+L)|`` are maximised over the sector of ``L = G P`` in closed
 form (:func:`~.enclosures.sup_t`, :func:`~.enclosures.sup_s`), ``|P/(1+L)| <= min(sup|T| / min|G|,
@@ -48,11 +48,19 @@ from .interval import IntervalTF
 from .specs import ClosedLoopSpec
 from .validation import check_count, check_real, zeros_poles_gain
 
-__all__ = ["BoxPlant", "IntervalTFPlant", "SpecCertificate", "certify", "certify_spec", "certify_stability"]
+__all__ = ["BoxPlant", "IntervalTFPlant", "SpecCertificate", "certify_specs", "certify_spec", "certify_stability"]
 
 
 class BoxPlant(Protocol):
     """An uncertain plant family over a parameter box (see the module docstring).
+
+    A structural type: any object with these attributes and methods is a box plant
+    (:class:`IntervalTFPlant`, :class:`trilayer.runtime.model.plant_box.ActuatorBox`).
+
+    Parameters
+    ----------
+    *args, **kwargs
+        A protocol is not instantiated.
 
     Attributes
     ----------
@@ -67,13 +75,48 @@ class BoxPlant(Protocol):
     hi: np.ndarray
 
     def enclose(self, lo: np.ndarray, hi: np.ndarray, w_lo: np.ndarray, w_hi: np.ndarray) -> Sector:
-        """Sector containing ``P(j w; x)`` for ``x in [lo, hi]`` ``(n, d)``, ``w in [w_lo, w_hi]`` ``(n,)``."""
+        """Sector containing ``P(j w; x)`` for every ``x`` in each sub-box and ``w`` in each interval.
+
+        Parameters
+        ----------
+        lo, hi : numpy.ndarray
+            Sub-boxes, ``(n, d)``.
+        w_lo, w_hi : numpy.ndarray
+            Frequency intervals, ``(n,)``; ``w_hi = inf`` asks for the tail.
+
+        Returns
+        -------
+        Sector
+        """
 
     def evaluate(self, x: np.ndarray, omega: np.ndarray) -> np.ndarray:
-        """``P(j omega_i; x_i)``, ``x (n, d)``, ``omega (n,)`` -> complex ``(n,)``."""
+        """Values ``P(j omega_i; x_i)`` by a path independent of :meth:`enclose`.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Members, ``(n, d)``.
+        omega : numpy.ndarray
+            One frequency per member, ``(n,)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex ``(n,)``.
+        """
 
     def member(self, x: np.ndarray) -> control.LTI:
-        """One member ``x (d,)`` as a python-control system (for its closed-loop poles)."""
+        """One member as a python-control system (for its closed-loop poles).
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            ``(d,)``.
+
+        Returns
+        -------
+        control.LTI
+        """
 
 
 @dataclass(frozen=True)
@@ -536,9 +579,11 @@ def _step(loop: _Loop, cells: _Cells, best: tuple[float, np.ndarray, float], bat
     parent = cells.take(pick)
     lo, hi, wl, wh, can = _children(parent)
     n, dims, _, d = lo.shape
-    ub, _ = loop.bound(lo.reshape(-1, d), hi.reshape(-1, d), wl.ravel(), wh.ravel())
+    ub, L = loop.bound(lo.reshape(-1, d), hi.reshape(-1, d), wl.ravel(), wh.ravel())
     ub = np.minimum(ub.reshape(n, dims, 2), parent.ub[:, None, None])  # a child is inside its parent
-    score = np.where(can, ub.max(axis=2), np.inf)
+    # where a bound is infinite (the sector of L may hold -1) its size decides instead
+    proxy = np.where(np.isfinite(ub), ub, 1e300 * (1 + np.tanh(_looseness(L).reshape(n, dims, 2))))
+    score = np.where(can, proxy.max(axis=2) + 1e-3 * proxy.min(axis=2), np.inf)  # ties: the other half
     j = np.argmin(score, axis=1)
     rows = np.arange(n)
     kids = _Cells(lo[rows, j].reshape(-1, d), hi[rows, j].reshape(-1, d), wl[rows, j].ravel(), wh[rows, j].ravel(),
@@ -547,7 +592,7 @@ def _step(loop: _Loop, cells: _Cells, best: tuple[float, np.ndarray, float], bat
     return _Cells.cat([cells.take(rest), kids]), best, n * dims * 2
 
 
-def certify(plant: BoxPlant, controller: Any, specs: Sequence[ClosedLoopSpec], *, stability: bool = True,
+def certify_specs(plant: BoxPlant, controller: Any, specs: Sequence[ClosedLoopSpec], *, stability: bool = True,
             **options: Any) -> dict[str, SpecCertificate]:
     """Certify every spec (and, by default, robust stability) of a finished design over the box.
 

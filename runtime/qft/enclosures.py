@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Interval", "Rect", "Sector", "down", "up", "sup_t", "sup_s", "min_cos",
+__all__ = ["Interval", "Rect", "Sector", "sup_t", "sup_s", "min_cos",
            "zpk_sector", "zpk_tail_bound", "poly_rect", "poly_tail_ratio_bound"]
 
 _TRIG = 4e-16  # absolute widening of atan2, cos and sin (relative to 1 + |argument|)
