@@ -1,4 +1,4 @@
-"""The ``trilayer`` command line: ``derive``, ``reproduce`` and ``bench``.
+"""The ``trilayer`` command line: ``derive``, ``reproduce``, ``bench`` and ``verify``.
 
 Only this module is imported to parse the command line: every sub-command's module (sympy for
 ``derive``, the model and QFT for ``reproduce`` and ``bench``) is imported when that command runs,
@@ -47,6 +47,36 @@ def _bench(args: argparse.Namespace) -> int:
     from trilayer.runtime import bench
 
     return bench.main(args)
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from trilayer.runtime import verify
+
+    return verify.main(args)
+
+
+def _add_verify(commands: argparse._SubParsersAction) -> None:
+    parser = commands.add_parser("verify", help="check a design.json on N members drawn from its uncertainty box",
+                                 description="Sampled study: the design's closed-loop specs on N members of the "
+                                             "Eq. (11) x tip-mass box (Sobol or random), in chunks, here or on Dask.")
+    parser.add_argument("design", metavar="DESIGN.json", help="a design.json written by trilayer reproduce")
+    parser.add_argument("-n", "--members", type=_positive_int, default=10**4, metavar="N",
+                        help="members drawn from the box (default 10000)")
+    parser.add_argument("--chunk", type=_positive_int, default=2000, metavar="C",
+                        help="members per chunk: bounds the memory (default 2000)")
+    parser.add_argument("--sampling", choices=("sobol", "random"), default="sobol",
+                        help="scrambled Sobol points (default) or seeded pseudo-random points")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the sampling (default 0)")
+    parser.add_argument("--n-omega", type=_positive_int, default=400, metavar="K",
+                        help="log-spaced frequencies over 1e-2..2e5 rad/s (default 400)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks on this Dask scheduler (tcp://...)")
+    where.add_argument("--workers", type=_positive_int, metavar="N",
+                       help="run the chunks on a local Dask cluster of N worker processes")
+    parser.add_argument("--json", type=pathlib.Path, default=None, metavar="FILE",
+                        help="also write the worst cases as JSON to FILE")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.set_defaults(handler=_verify)
 
 
 def _add_derive(commands: argparse._SubParsersAction) -> None:
@@ -125,6 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_derive(commands)
     _add_reproduce(commands)
     _add_bench(commands)
+    _add_verify(commands)
     return parser
 
 
