@@ -28,6 +28,7 @@ STATED_TOLERANCE = {
     "element_matrices": 1e-12,    # same closed forms, two evaluators
     "derive_wall_time": 0.0,      # regenerated files identical to generated/
     "fem_eigen": 1e-8,            # natural frequencies, batched vs scipy.linalg.eigh
+    "verify_throughput": 1e-5,    # worst |T| vs python-control (Eq. 40 spans 13 decades)
 }
 CASE_KEYS = {"name", "unit", "work", "agreement", "best_agreement", "tolerance", "package", "best",
              "naive", "floor", "vs_best", "vs_naive", "budget_s"}

@@ -493,6 +493,54 @@ def _case_simulation_paper(quick: bool, repeats: int) -> CaseResult:
              "NaN).")
 
 
+# --------------------------------------------------------------------------------------------
+# case: sampled verification throughput (trilayer verify)
+# --------------------------------------------------------------------------------------------
+
+def _case_verify(quick: bool, repeats: int) -> CaseResult:
+    import control
+
+    from trilayer.runtime import verify
+    from trilayer.runtime.paper import actuator_control as ac
+
+    n, n_ref = (1000, 1) if quick else (2 * 10**4, 5)
+    prob = ac.problem(n_random=0)
+    G = ac.paper_design().controller
+    doc = {"output_unit": prob.output_unit, "alpha": prob.alpha, "tip_mass_range_kg": list(prob.tip_mass_range),
+           "disturbance_band_rad_s": list(prob.disturbance_band),
+           "controller": {"zeros": [[z.real, z.imag] for z in G.zeros], "poles": [[p.real, p.imag] for p in G.poles],
+                          "gain": float(G.gain)},
+           "checks": {k: {"required": v} for k, v in (("robust_stability", 1.1), ("output_disturbance", 0.1),
+                                                      ("input_disturbance", 0.1))}}
+    problem = verify.problem_from_design(doc)
+    w = problem.omega
+
+    def package() -> float:
+        return verify.verify(problem, n, chunk_size=2000).worst["robust_stability"]["value"]
+
+    def naive() -> float:  # python-control objects per member, same members and grid
+        x = problem.box.sample(verify._unit_points(len(problem.box.names), 0, n_ref, "sobol", 0, 0))
+        fam = problem.box.family(x)
+        Gz = control.zpk(problem.zeros, problem.poles, problem.gain)
+        worst = 0.0
+        for i in range(n_ref):
+            T = control.feedback(_python_control_member(fam, i) * Gz, 1)
+            worst = max(worst, float(numpy.abs(numpy.squeeze(T(1j * w))).max()))
+        return worst
+
+    pkg_t, _ = measure(package, repeats)
+    naive_t, ref = measure(naive, 1)
+    ref_pkg = verify.check_chunk(problem, 0, n_ref, n_ref).worst["robust_stability"][0]
+    return CaseResult(
+        name="verify_throughput", work=n, unit="member (3 specs on 400 frequencies)",
+        package=pkg_t, best=None, naive=naive_t.scaled(n / n_ref), floor=None,
+        agreement=abs(ref_pkg - ref) / ref, tolerance=1e-5,  # python-control: Eq. (40) spans 13 decades
+        metric="relative difference of the worst |T| of the first members from python-control",
+        note=f"trilayer verify in-process (Sobol members of Eq. (11) x [0, 30] mg, the Eq. (40) controller, "
+             f"chunks of 2000): {n / pkg_t.cpu_s:.0f} members per CPU-s (one core); naive: python-control "
+             f"per member (feedback of a tf x ss series), {n_ref} members extrapolated to {n}")
+
+
 #: Every benchmark case, in the order they run.
 CASES: tuple[Case, ...] = (
     Case("family_response", "plant-family frequency response, 10^4 members x 500 frequencies",
@@ -508,4 +556,6 @@ CASES: tuple[Case, ...] = (
          "Example 1)", _case_simulation),
     Case("closed_loop_simulation_paper", "closed-loop step responses of 500 members of the "
          "paper's loop (Eq. 11 x tip mass, Eq. 40, Eq. 41)", _case_simulation_paper),
+    Case("verify_throughput", "trilayer verify: members per CPU-s of a sampled study (Eq. 11 x tip mass, "
+         "Eq. 40), vs python-control per member", _case_verify),
 )

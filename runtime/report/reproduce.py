@@ -44,7 +44,7 @@ from trilayer.runtime.model.params import Parameters
 from trilayer.runtime import atomic
 from trilayer.runtime.cli import DEFAULT_REPORT_FOLDER
 from trilayer.runtime.paper import errata
-from trilayer.runtime.report import control_sections, model_sections
+from trilayer.runtime.report import certified_sections, control_sections, model_sections
 from trilayer.runtime.report.control_sections import ControlResults
 from trilayer.runtime.report.html import Report
 
@@ -80,7 +80,7 @@ def main(args: argparse.Namespace) -> int:
     """
     tick = _Progress(_N_STAGES)
     try:
-        run(args.out, params_file=args.params, quick=args.quick, progress=tick)
+        run(args.out, params_file=args.params, quick=args.quick, progress=tick, certify=getattr(args, "certify", False))
     except ReproduceError as error:
         print(f"{_PROG}: error: {_one_line(str(error))}", file=sys.stderr, flush=True)
         return 2
@@ -149,7 +149,7 @@ class _Progress:
 
 
 def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike | None = None,
-        quick: bool = False, progress: Callable[[str], None] | None = None) -> pathlib.Path:
+        quick: bool = False, progress: Callable[[str], None] | None = None, certify: bool = False) -> pathlib.Path:
     """Compute everything and write the report folder ``out`` (replaced only when complete).
 
     Parameters
@@ -162,6 +162,9 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
         reduced sampling of the plant family (same artefacts).
     progress : callable, optional
         called with one line per stage; default prints to stdout.
+    certify : bool
+        also certify the designs over the whole box (opt-in, see
+        :mod:`trilayer.runtime.report.certified_sections`).
 
     Returns
     -------
@@ -176,7 +179,7 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
     p = load_parameters(params_file)
     path = _check_out(out)
     tick = _Progress(_N_STAGES) if progress is None else progress
-    report = build(p, quick=quick, progress=tick,
+    report = build(p, quick=quick, progress=tick, certify=certify,
                    params_source="the paper's Tables 1 and 3 (trilayer.runtime.model.params.paper)"
                    if params_file is None else f"the file {params_file}")
     tick(f"writing {path}")
@@ -197,7 +200,7 @@ _N_STAGES = 6  # 3 control stages, Golubev + errata, model sections, writing
 
 
 def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None] = print,
-          params_source: str = "") -> Report:
+          params_source: str = "", certify: bool = False) -> Report:
     """All sections of the report, computed with ``p`` (nothing is written).
 
     Parameters
@@ -210,6 +213,8 @@ def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None]
         called once per stage with a short description.
     params_source : str
         where ``p`` came from (stated in the report).
+    certify : bool
+        run the certified verification (opt-in).
 
     Returns
     -------
@@ -231,6 +236,7 @@ def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None]
     model_sections.admittance_section(report, p, golubev)
     model_sections.fem_section(report, p, golubev)
     control_sections.control_section(report, control)
+    certified_sections.section(report, control, certify)  # also design.json's "certified" entry
     model_sections.errata_section(report, findings)
     _provenance_section(report, p, quick, params_source, time.perf_counter() - t0, control.notes)
     return report
