@@ -248,3 +248,30 @@ def test_automatic_design_stability_and_input_disturbance_certified(actuator_pro
     spec = actuator_problem.frequency_specs[2]
     cert = certify_spec(b, actuator_design.controller, spec, rtol=0.05, time_limit=30.0, batch=512)
     assert cert.status == "holds" and cert.worst <= 0.1
+
+
+def test_report_section_and_design_json_entry():
+    from trilayer.runtime.paper import actuator_control as ac
+    from trilayer.runtime.report import certified_sections
+    from trilayer.runtime.report.control_sections import ControlResults
+    from trilayer.runtime.report.html import Report
+
+    prob = ac.problem(n_random=0)
+    paper = ac.paper_design()
+    evaluation = ac.evaluate(prob, paper)
+    control = ControlResults(prob, {"automatic": paper}, {"automatic": evaluation}, {}, None, ())
+    off = Report("t")
+    assert certified_sections.section(off, control, certify=False) is None
+    assert off._json["design"]["certified"] is None
+    on = Report("t")
+    lines = []
+    res = certified_sections.section(on, control, certify=True, time_limit=1.0, say=lines.append)
+    doc = on._json["design"]["certified"]
+    assert set(doc) == set(res["automatic"]) and len(lines) == 4
+    assert doc["robust_stability"]["status"] == "fails" and doc["robust_stability"]["counterexample"]
+    for entry in doc.values():
+        assert entry["status"] in ("holds", "fails", "undecided")
+    rows = on._tables["certified"].rows
+    assert [r[1] for r in rows] == list(doc)
+    sampled = {r[1]: r[4] for r in rows}
+    assert sampled["robust_stability"] == evaluation.checks["robust_stability"]["achieved"]

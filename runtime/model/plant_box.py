@@ -55,8 +55,9 @@ def _widen(x: np.ndarray, rtol: float = EIGEN_RTOL) -> Interval:
 def _isum(x: Interval, axis: int) -> Interval:
     """Sum along ``axis`` with the float summation error bound ``(n - 1) u sum |x|``."""
     n = x.lo.shape[axis]
-    err = (n + 1) * np.finfo(float).eps * np.sum(np.maximum(np.abs(x.lo), np.abs(x.hi)), axis=axis)
-    return Interval(down(np.sum(x.lo, axis=axis) - err), up(np.sum(x.hi, axis=axis) + err))
+    with np.errstate(invalid="ignore", over="ignore"):  # inf - inf: NaN, an unbounded (never closed) cell
+        err = (n + 1) * np.finfo(float).eps * np.sum(np.maximum(np.abs(x.lo), np.abs(x.hi)), axis=axis)
+        return Interval(down(np.sum(x.lo, axis=axis) - err), up(np.sum(x.hi, axis=axis) + err))
 
 
 @dataclass(frozen=True)

@@ -346,18 +346,14 @@ class _Loop:
             f = _mul_up(G.r.hi, sup_s(L))
         with np.errstate(divide="ignore", invalid="ignore"):
             w = self.weight_min(w_lo, w_hi)
-            return np.where(w > 0, up(f / w), np.inf), L
+            out = np.where(w > 0, up(f / w), np.inf)
+        return np.where(np.isnan(out), np.inf, out), L  # a NaN bound never closes a cell
 
     def value(self, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """|f|/W at members x and frequencies w, and |1 + L| there."""
         P = self.plant.evaluate(x, w)
-        z, p, k = self.zpk
         s = 1j * w
-        G = np.full(s.shape, complex(k))
-        for r in z:
-            G = G * (s - r)
-        for r in p:
-            G = G / (s - r)
+        G = _zpk_value(*self.zpk, s)
         with np.errstate(divide="ignore", invalid="ignore"):
             L = G * P
             f = {"stability": L / (1 + L), "sensor_noise": L / (1 + L), "output_disturbance": 1 / (1 + L),

@@ -106,7 +106,8 @@ class Interval:
 
     def __add__(self, other: "Interval | float") -> "Interval":
         o = _as_interval(other)
-        return Interval(down(self.lo + o.lo), up(self.hi + o.hi))
+        with np.errstate(invalid="ignore", over="ignore"):
+            return Interval(down(self.lo + o.lo), up(self.hi + o.hi))
 
     __radd__ = __add__
 
