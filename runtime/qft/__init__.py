@@ -22,6 +22,8 @@ module              concept
 ``prefilter``       automatic prefilter design
 ``simulation``      batched time simulation and step metrics
 ``checks``          dense checks of a finished design (:func:`check_design`)
+``enclosures``      outward-rounded interval, rectangle and polar-sector enclosures
+``certify``         certified verification over a parameter box (:func:`certify_specs`)
 ``plots``           Nichols charts and family plots
 ``shaping_page``    the interactive loop-shaping page (HTML text; ``trilayer shape``)
 ==================  =====================================================================
@@ -46,13 +48,16 @@ from .iteration import *  # noqa: F401,F403
 from .prefilter import *  # noqa: F401,F403
 from .simulation import *  # noqa: F401,F403
 from .checks import *  # noqa: F401,F403
+from .enclosures import *  # noqa: F401,F403
+from .certify import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
-from . import (checks, controller, delay, elements, families, horowitz, interval, iteration, loopshape, plots,
-               prefilter, realisation, shaping_page, simulation, specs, stability, templates, validation)
+from . import (certify, checks, controller, delay, elements, enclosures, families, horowitz, interval, iteration,
+               loopshape, plots, prefilter, realisation, shaping_page, simulation, specs, stability, templates,
+               validation)
 
 #: The submodules, in workflow order.
 MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
-           stability, loopshape, iteration, prefilter, simulation, checks, plots, shaping_page)
+           stability, loopshape, iteration, prefilter, simulation, checks, enclosures, certify, plots, shaping_page)
 
 __all__ = [name for module in MODULES for name in module.__all__]

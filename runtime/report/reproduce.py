@@ -44,7 +44,7 @@ from trilayer.runtime.model.params import Parameters
 from trilayer.runtime import atomic, progress as _progress
 from trilayer.runtime.cli import DEFAULT_REPORT_FOLDER
 from trilayer.runtime.paper import errata
-from trilayer.runtime.report import control_sections, model_sections
+from trilayer.runtime.report import certified_sections, control_sections, model_sections
 from trilayer.runtime.report.control_sections import ControlResults
 from trilayer.runtime.report.html import Report
 
@@ -80,7 +80,7 @@ def main(args: argparse.Namespace) -> int:
     tick = _Progress(_N_STAGES)
     try:
         run(args.out, params_file=args.params, progress=tick,
-            notebooks=getattr(args, "notebooks", False))
+            notebooks=getattr(args, "notebooks", False), certify=getattr(args, "certify", False))
     except ReproduceError as error:
         print(f"{_PROG}: error: {_one_line(str(error))}", file=sys.stderr, flush=True)
         return 2
@@ -176,7 +176,8 @@ class _Progress:
 
 
 def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike | None = None,
-        progress: Callable[[str], None] | None = None, notebooks: bool = False) -> pathlib.Path:
+        progress: Callable[[str], None] | None = None, notebooks: bool = False,
+        certify: bool = False) -> pathlib.Path:
     """Compute everything and write the report folder ``out`` (replaced only when complete).
 
     Parameters
@@ -191,6 +192,9 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
     notebooks : bool
         also execute the notebooks and publish them as ``notebooks/*.html``, linked from the
         report (:mod:`trilayer.runtime.report.notebooks`; costs their own run time).
+    certify : bool
+        also certify the designs over the whole box (opt-in, see
+        :mod:`trilayer.runtime.report.certified_sections`).
 
     Returns
     -------
@@ -206,7 +210,7 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
     path = _check_out(out)
     tick = _Progress(_N_STAGES) if progress is None else progress
     try:
-        report = build(p, progress=tick, notebooks=notebooks,
+        report = build(p, progress=tick, notebooks=notebooks, certify=certify,
                        params_source="the paper's Tables 1 and 3 (trilayer.runtime.model.params.paper)"
                        if params_file is None else f"the file {params_file}")
         tick(f"writing {path}")
@@ -232,7 +236,7 @@ _N_STAGES = 6  # 3 control stages, Golubev + errata, model sections, writing
 
 
 def build(p: Parameters, *, progress: Callable[[str], None] = print,
-          params_source: str = "", notebooks: bool = False) -> Report:
+          params_source: str = "", notebooks: bool = False, certify: bool = False) -> Report:
     """All sections of the report, computed with ``p`` (nothing is written).
 
     Parameters
@@ -244,6 +248,8 @@ def build(p: Parameters, *, progress: Callable[[str], None] = print,
         where ``p`` came from (stated in the report).
     notebooks : bool
         add the executed notebooks (see :func:`run`).
+    certify : bool
+        run the certified verification (opt-in).
 
     Returns
     -------
@@ -265,6 +271,7 @@ def build(p: Parameters, *, progress: Callable[[str], None] = print,
     model_sections.admittance_section(report, p, golubev)
     model_sections.fem_section(report, p, golubev)
     control_sections.control_section(report, control)
+    certified_sections.section(report, control, certify)  # also design.json's "certified" entry
     model_sections.errata_section(report, findings)
     if notebooks:
         _notebooks_section(report, control)
