@@ -26,7 +26,7 @@ import sympy
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.precedence import PRECEDENCE
 
-from trilayer.derive import admittance, beam, coupling, errata
+from trilayer.derive import admittance, beam, beam_exact, coupling, errata
 from trilayer.derive import symbols as sym
 from trilayer.runtime.atomic import TargetError, check_folder_target, write_folder
 
@@ -72,6 +72,7 @@ class Output:
     name: str
     value: sympy.Expr | list | sympy.Matrix
     doc: str
+    complex: bool = False  #: complex values (``numpy.empty(..., dtype=complex)``)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -179,7 +180,8 @@ def _render_function(fn: Function) -> str:
         lines += [f"    {name} = {printer.doprint(value)}" for name, value in replacements]
     lines.append("    # Outputs")
     for out in fn.outputs:
-        lines.append(f"    {out.name} = numpy.empty({out.shape!r} + batch)")
+        dtype = ", dtype=complex" if out.complex else ""
+        lines.append(f"    {out.name} = numpy.empty({out.shape!r} + batch{dtype})")
     for (out, index, _), expr in zip(entries, reduced):
         where = f"[{', '.join(map(str, index))}]" if index else "[...]"
         lines.append(f"    {out.name}{where} = {printer.doprint(expr)}")
@@ -362,9 +364,46 @@ def _errata_module() -> Module:
                 f"#: ``(printed, derived)``.\nEVALUATE = {{{table}}}")
 
 
+def _beam_exact_module() -> Module:
+    b = beam_exact
+    ratios = (Argument(b.inertia_ratio, "tip rotary inertia over rho_a L^3, >= 0"),)
+    mass = (Argument(b.mass_ratio, "tip mass over the beam mass rho_a L, >= 0"),)
+    z = b.lam_re + sympy.I * b.lam_im
+    scaled = {k: v.subs(b.lam, z) for k, v in b.scaled_forms().items()}
+    series = {k: v.subs(b.q, b.q_re + sympy.I * b.q_im) for k, v in b.series_forms().items()}
+    tip = ("``y_tip / T_a = L^2 / EI* * deflection`` and ``theta_tip / T_a = L / EI* * rotation`` "
+           "(``EI* = EI (1 + 2 i zeta)`` with structural damping).")
+    return Module("beam_exact", "beam_exact", b.__doc__, functions=(
+        Function("tip_response_series", "Dimensionless tip deflection and rotation per tip moment, for ``|lam| <= 1``.",
+                 f"Taylor polynomials of degree {b.SERIES_DEGREE} in ``q = lam^4`` of the entire numerators and "
+                 "the frequency equation, then their ratio. " + tip,
+                 ratios + mass + (Argument(b.q_im, "imaginary part of q = lam^4"),
+                                  Argument(b.q_re, "real part of q = lam^4 = rho_a omega^2 L^4 / EI*")),
+                 (Output("deflection", series["deflection_numerator"] / series["denominator"],
+                         "W(1), tip deflection in units of T_a L^2 / EI*", complex=True),
+                  Output("rotation", series["rotation_numerator"] / series["denominator"],
+                         "W'(1), tip rotation in units of T_a L / EI*", complex=True))),
+        Function("tip_response_scaled", "Dimensionless tip deflection and rotation per tip moment, exponentially scaled.",
+                 "Numerators and frequency equation multiplied by ``4 exp(-lam) exp(-i lam)``: bounded for "
+                 "``Re lam >= 0 >= Im lam`` whatever ``|lam|`` (use for ``|lam| > 1``). " + tip,
+                 ratios + (Argument(b.lam_im, "imaginary part of lam = beta L, <= 0"),
+                           Argument(b.lam_re, "real part of lam = beta L, >= 0")) + mass,
+                 (Output("deflection", scaled["deflection_numerator"] / (z**2 * scaled["denominator"]),
+                         "W(1), tip deflection in units of T_a L^2 / EI*", complex=True),
+                  Output("rotation", scaled["rotation_numerator"] / (z * scaled["denominator"]),
+                         "W'(1), tip rotation in units of T_a L / EI*", complex=True))),
+        Function("frequency_equation", "The frequency equation ``2 exp(-lam) Delta(lam)`` for real ``lam``.",
+                 "Its roots ``lam_n`` give the natural frequencies ``omega_n = lam_n^2 sqrt(EI / (rho_a L^4))``; "
+                 "``1 + cos cosh`` for a bare cantilever, scaled so that it is bounded.",
+                 ratios + (Argument(sympy.Symbol("lam", nonnegative=True, real=True), "lam = beta L, real, >= 0"),) + mass,
+                 (Output("delta", b.scaled_frequency_equation().subs(b.lam, sympy.Symbol("lam", nonnegative=True, real=True)),
+                         "2 exp(-lam) Delta(lam)"),)),
+    ))
+
+
 def modules() -> list[Module]:
     """Every module of ``generated/``, in the order they are written."""
-    return [_beam_module(), _admittance_module(), _coupling_module(), _errata_module()]
+    return [_beam_module(), _beam_exact_module(), _admittance_module(), _coupling_module(), _errata_module()]
 
 
 def lambdified(module: str, function: str):

@@ -4,6 +4,7 @@
 """Code emitted by ``trilayer derive``; never edited by hand.
 
 - ``beam_element``: Euler-Bernoulli beam element of the trilayer cantilever (paper Eq. 17-24).
+- ``beam_exact``: The exact Euler-Bernoulli cantilever of the trilayer, driven by the actuation moment.
 - ``admittance_series``: Electrochemical admittance of the trilayer (paper Eq. 7-10).
 - ``coupling``: Electromechanical coupling: from the admittance to the actuation moment (paper Eq. 12-16).
 - ``errata``: Printed equations of the paper, encoded as printed and compared with their derivations.

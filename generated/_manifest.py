@@ -4,10 +4,11 @@
 """Provenance of ``generated/``: the sympy that emitted it and what it was emitted from."""
 
 SYMPY_VERSION = '1.14.0'
-DERIVE_SOURCES_SHA256 = '818c38ebc1b45cd457382c299a6fdf0ead2ce945688d88eb2df63877488b4d37'
-FILES_SHA256 = {'__init__.py': '438398a1ee48e72b1f717f161d69e1fc65c0227e90c2778c68606f79e592cd7f',
+DERIVE_SOURCES_SHA256 = 'feb18101d20d188678f62922fcce5b8226090d74de8f6ab68c331ab505134734'
+FILES_SHA256 = {'__init__.py': '4499bd0924935d6653ffac151926a501bf177a3bd3668a28a79565f097a7cfe1',
  '_support.py': '92ca04a1a12b5ccae69648923fc5f3fe943b80c3ea0c163ad188927ff16a546e',
  'admittance_series.py': '9394e5a9cc1145e796daa441e8ad0ffe1282a92c32b2427bcd74772cdb7234db',
  'beam_element.py': 'bcfd1ab207ed50c3860021d6028e0b6b0dce36422876eef3ff483064afa07d04',
+ 'beam_exact.py': 'cc9aecfcacb185f7baf35b4a0f2585fe7c13d1c573d16c00536f006f7db0d931',
  'coupling.py': '0da994d3d7c7e324f3caf8b7fe749a944526e7189da3cb17caf89f6b8175d2ef',
  'errata.py': '9b2e3ae9c2f42d057c90c1f6cc801d252b0b2cda34c5c489d5a7bc2d638ef93d'}
