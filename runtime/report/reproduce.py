@@ -44,7 +44,7 @@ from trilayer.runtime.model.params import Parameters
 from trilayer.runtime import atomic
 from trilayer.runtime.cli import DEFAULT_REPORT_FOLDER
 from trilayer.runtime.paper import errata
-from trilayer.runtime.report import control_sections, model_sections
+from trilayer.runtime.report import control_sections, distributed_sections, model_sections
 from trilayer.runtime.report.control_sections import ControlResults
 from trilayer.runtime.report.html import Report
 
@@ -231,6 +231,7 @@ def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None]
     model_sections.admittance_section(report, p, golubev)
     model_sections.fem_section(report, p, golubev)
     control_sections.control_section(report, control)
+    distributed_sections.section(report, p, control)  # issue 15: design.json "distributed"
     model_sections.errata_section(report, findings)
     _provenance_section(report, p, quick, params_source, time.perf_counter() - t0, control.notes)
     return report
