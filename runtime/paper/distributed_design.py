@@ -153,7 +153,7 @@ def dps_problem(p: _params.Parameters | None = None, *, n_random: int = 500, see
 
 
 def nyquist_stable(family: dps.DistributedFamily, controller: Controller,
-                   omega_range: tuple[float, float] = (1e-6, 1e9)) -> np.ndarray:
+                   omega_range: tuple[float, float] = (1e-4, 1e7)) -> np.ndarray:
     """Closed-loop stability of every member by the Nyquist criterion, vectorised over members.
 
     ``1 + G P_i`` on one grid shared by all members, refined (midpoints) wherever some member's
@@ -174,7 +174,7 @@ def nyquist_stable(family: dps.DistributedFamily, controller: Controller,
     """
     if not isinstance(controller, Controller):
         raise TypeError(f"controller must be a Controller, got {type(controller).__name__}")
-    w = np.geomspace(omega_range[0], omega_range[1], 3000)
+    w = np.geomspace(omega_range[0], omega_range[1], 1100)
     for _ in range(14):
         f = 1.0 + controller.at_omega(w)[None, :] * family.response(w)
         step = np.abs(np.angle(f[:, 1:] / f[:, :-1]))
