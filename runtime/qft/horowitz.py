@@ -32,16 +32,21 @@ Tracking (:func:`tracking_bound`): the spread condition ``max_i |T_i| / min_k |T
 ``|T_i| <= D |T_k|`` for all ordered pairs; each is, after cancelling ``m**2``,
 ``m**2 r_i**2 r_k**2 (1 - D**2) + 2 m r_i r_k (r_i c_k - D**2 r_k c_i) + r_i**2 - D**2 r_k**2 <= 0``,
 a quadratic with negative leading coefficient, whose forbidden set is again one open interval.
-The same union machinery applies; the cost is O(n_points**2 n_phase), so pass template boundary
-points (tens to a few hundred), not dense clouds.
+The same union machinery applies. Only the pairs (nearest, farthest) of ``P0/P`` along each phase
+ray can be extreme, and they cover the union of all pairs exactly (:func:`_extreme_pairs`), so
+the cost is O(n_points n_phase) times the number of envelope pieces, not O(n_points**2 n_phase)
+(1000 points x 145 phases: about 0.03 CPU-s).
 
-Phases between grid points (:meth:`Bound.allows`): a magnitude is allowed at a phase between two
-neighbouring grid phases only if it is allowed at BOTH of them; at a grid phase the stored
-(exact) intervals are used. Neighbours are consecutive grid phases, plus the wrap-around pair
-(last, first + 360) when that gap is no wider than the widest gap inside the grid; phases farther
-from the grid are not allowed. Phases are taken modulo 360. This is a rule, not a guarantee: a
-forbidden sliver narrower than the grid step can lie between two allowing grid phases. For an
-exact answer at an arbitrary phase, compute the bound with that phase in ``phases_deg``.
+Phases between grid points (:meth:`Bound.allows`): every bound from :func:`bound` and
+:func:`bounds` (and every intersection of such bounds) carries its closed form
+(:attr:`Bound.exact`), and :meth:`Bound.allows` / :meth:`Bound.violation_db` evaluate it at the
+actual phase of the loop, so they are exact at any phase, also inside forbidden slivers narrower
+than the grid step (a resonance). A :class:`Bound` built from intervals alone has no closed form
+and uses a rule instead: a magnitude is allowed at a phase between two neighbouring grid phases
+only if it is allowed at BOTH of them (conservative except for slivers narrower than the grid
+step); at a grid phase the stored intervals are used. Neighbours are consecutive grid phases,
+plus the wrap-around pair (last, first + 360) when that gap is no wider than the widest gap
+inside the grid; phases farther from the grid are not allowed. Phases are taken modulo 360.
 
 Speed (measured, not a test): 1,000 points x 360 phases x 40 frequencies x 4 specs
 (stability, output and input disturbance, control effort) take about 1.4 s CPU in
@@ -52,11 +57,11 @@ the two-sided stability intervals is the largest part.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .specs import MAGNITUDE_KINDS, SPEC_KINDS
+from .specs import GENERAL_KINDS, MAGNITUDE_KINDS, SPEC_KINDS
 from .validation import ArgumentTypeError, check_omega, complex_array, nominal_response, real_array, short_repr
 
 __all__ = [
@@ -67,6 +72,7 @@ __all__ = [
     "tracking_bound",
     "enclosure_bound",
     "bounds",
+    "general_intervals",
 ]
 
 _T_FORM = {"stability", "sensor_noise", "control_effort"}  # |L/(1+L)|-type; the rest |1/(1+L)|-type
@@ -96,12 +102,19 @@ class Bound:
         are dropped.
     omega : float or None
         Frequency in rad/s, when known.
+    exact : callable or None
+        ``exact(phases_deg) -> intervals`` (shape ``(n, k, 2)``, the layout of ``intervals``) at
+        any phases in [-360, 0]: the closed form the bound was computed with. Bounds from
+        :func:`bound` and :func:`bounds` carry it, and intersections keep it when both sides
+        have it; :meth:`allows` and :meth:`violation_db` then are exact at every phase. None:
+        the grid rule of the module docstring.
     """
 
     spec: str
     phases_deg: np.ndarray
     intervals: np.ndarray
     omega: float | None = None
+    exact: Callable[[np.ndarray], np.ndarray] | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         phases = _check_phases(self.phases_deg)
@@ -141,7 +154,52 @@ class Bound:
         -------
         Bound
         """
-        return Bound(self.spec, self.phases_deg, self.intervals, float(omega))
+        return Bound(self.spec, self.phases_deg, self.intervals, float(omega), self.exact)
+
+    def relabel(self, spec: str, omega: float | None = None) -> "Bound":
+        """The same bound under another name (and frequency, when given), keeping :attr:`exact`.
+
+        Parameters
+        ----------
+        spec : str
+            New name.
+        omega : float, optional
+            Frequency in rad/s (default: keep).
+
+        Returns
+        -------
+        Bound
+        """
+        return Bound(spec, self.phases_deg, self.intervals, self.omega if omega is None else float(omega),
+                     self.exact)
+
+    def intervals_at(self, phase_deg: np.ndarray) -> np.ndarray:
+        """Allowed magnitude intervals (dB) at arbitrary phases, from :attr:`exact`.
+
+        Parameters
+        ----------
+        phase_deg : array_like
+            Phases in degrees, any shape and value (taken modulo 360).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``phase_deg.shape + (k, 2)``, the layout of :attr:`intervals`.
+
+        Raises
+        ------
+        ValueError
+            If the bound has no exact evaluator, or a phase is not finite.
+        """
+        if self.exact is None:
+            raise ValueError(f"bound {self.spec!r} has no exact evaluator (built from intervals alone)")
+        p = np.asarray(phase_deg, dtype=float)
+        if not np.all(np.isfinite(p)):
+            raise ValueError("phase_deg must be finite")
+        q = np.where((p >= -360.0) & (p <= 0.0), p, np.mod(p, 360.0) - 360.0)
+        uniq, inverse = np.unique(q.ravel(), return_inverse=True)
+        iv = np.asarray(self.exact(uniq), dtype=float)
+        return iv[inverse.ravel()].reshape(p.shape + iv.shape[1:])
 
     def allows_on_grid(self, mag_db: np.ndarray) -> np.ndarray:
         """Allowed at every grid phase, exactly.
@@ -163,8 +221,10 @@ class Bound:
     def allows(self, phase_deg: np.ndarray, mag_db: np.ndarray) -> np.ndarray:
         """Whether ``L0 = 10**(mag_db/20) exp(j deg2rad(phase_deg))`` satisfies the bound.
 
-        Exact at grid phases; between neighbouring grid phases a magnitude is allowed only if
-        it is allowed at both (see the module docstring).
+        Exact at every phase when the bound carries its closed form (:attr:`exact`, as every
+        bound from :func:`bound` and :func:`bounds` does): the intervals are evaluated at the
+        given phases. Otherwise exact at grid phases, and between neighbouring grid phases a
+        magnitude is allowed only if it is allowed at both (see the module docstring).
 
         Parameters
         ----------
@@ -182,6 +242,9 @@ class Bound:
             raise ValueError("phase_deg must be finite")
         if np.isnan(m).any():
             raise ValueError("mag_db must not be NaN")
+        if self.exact is not None:
+            sel = self.intervals_at(p)
+            return np.any((sel[..., 0] <= m[..., None]) & (m[..., None] <= sel[..., 1]), axis=-1)
         grid, iv = self._extended_grid()
         # into [-360, 0]; phases already there are kept bit-exact so grid phases stay on the grid
         q = np.where((p >= -360.0) & (p <= 0.0), p, np.mod(p, 360.0) - 360.0)
@@ -193,8 +256,9 @@ class Bound:
     def violation_db(self, phase_deg: np.ndarray, mag_db: np.ndarray) -> np.ndarray:
         """Distance in dB from ``mag_db`` to the nearest allowed magnitude (0 where allowed).
 
-        Uses the same phase rule as :meth:`allows`: between two neighbouring grid phases the
-        larger of the two distances; ``inf`` where nothing is allowed (or off the grid). A
+        Uses the same phase rule as :meth:`allows`: exact at the given phase when the bound
+        carries :attr:`exact`; otherwise between two neighbouring grid phases the larger of the
+        two distances. ``inf`` where nothing is allowed (or off the grid). A
         smooth measure for loop-shaping optimisers; ``violation_db == 0`` exactly where
         :meth:`allows` is True.
 
@@ -211,12 +275,66 @@ class Bound:
         p, m = np.broadcast_arrays(np.asarray(phase_deg, dtype=float), np.asarray(mag_db, dtype=float))
         if not np.all(np.isfinite(p)) or not np.all(np.isfinite(m)):
             raise ValueError("phase_deg and mag_db must be finite")
+        if self.exact is not None:
+            return self._distance(self.intervals_at(p), m)
         grid, iv = self._extended_grid()
         q = np.where((p >= -360.0) & (p <= 0.0), p, np.mod(p, 360.0) - 360.0)
         out = np.full(p.shape, np.inf)
         for shift in (0.0, 360.0):
             out = np.minimum(out, self._violation_between(grid, iv, q + shift, m))
         return out
+
+    def margin_db(self, phase_deg: np.ndarray, mag_db: np.ndarray) -> np.ndarray:
+        """Signed margin in dB: > 0 inside an allowed interval (distance to its nearer end),
+        < 0 outside (minus the distance to the nearest allowed interval); ``margin_db > 0``
+        implies :meth:`allows`, and ``margin_db < 0`` implies not. Exact at any phase when the
+        bound carries :attr:`exact` (otherwise: the smaller margin of the two neighbouring grid
+        phases, the grid rule of :meth:`allows`).
+
+        Parameters
+        ----------
+        phase_deg, mag_db : array_like
+            Broadcast together (phases in degrees, any value; magnitudes in dB, finite).
+
+        Returns
+        -------
+        numpy.ndarray
+            Float of the broadcast shape (``-inf`` where nothing is allowed).
+        """
+        p, m = np.broadcast_arrays(np.asarray(phase_deg, dtype=float), np.asarray(mag_db, dtype=float))
+        if not np.all(np.isfinite(p)) or not np.all(np.isfinite(m)):
+            raise ValueError("phase_deg and mag_db must be finite")
+        if self.exact is not None:
+            return self._signed(self.intervals_at(p), m)
+        grid, iv = self._extended_grid()
+        q = np.where((p >= -360.0) & (p <= 0.0), p, np.mod(p, 360.0) - 360.0)
+        out = np.full(p.shape, -np.inf)
+        for shift in (0.0, 360.0):
+            qs = q + shift
+            inside = (qs >= grid[0]) & (qs <= grid[-1])
+            k_hi = np.clip(np.searchsorted(grid, qs, side="left"), 0, grid.size - 1)
+            k_lo = np.where(grid[k_hi] == qs, k_hi, np.maximum(k_hi - 1, 0))
+            both = np.minimum(self._signed(iv[k_lo], m), self._signed(iv[k_hi], m))
+            out = np.where(inside, np.maximum(out, both), out)
+        return out
+
+    @staticmethod
+    def _signed(sel: np.ndarray, m: np.ndarray) -> np.ndarray:
+        """Signed distance of ``m`` to the intervals ``sel (..., k, 2)``: > 0 inside."""
+        valid = sel[..., 0] < sel[..., 1]
+        with np.errstate(invalid="ignore"):
+            inner = np.minimum(m[..., None] - sel[..., 0], sel[..., 1] - m[..., None])
+        inner = np.where(valid, inner, -np.inf)
+        best = np.max(inner, axis=-1)
+        return np.where(best > 0, best, -Bound._distance(sel, m))
+
+    @staticmethod
+    def _distance(sel: np.ndarray, m: np.ndarray) -> np.ndarray:
+        """dB from ``m`` to the nearest of the intervals ``sel (..., k, 2)`` (inf: none)."""
+        valid = sel[..., 0] < sel[..., 1]
+        with np.errstate(invalid="ignore"):
+            d = np.maximum(np.maximum(sel[..., 0] - m[..., None], m[..., None] - sel[..., 1]), 0.0)
+        return np.min(np.where(valid, d, np.inf), axis=-1)
 
     @staticmethod
     def _violation_between(grid: np.ndarray, iv: np.ndarray, q: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -250,17 +368,13 @@ class Bound:
             raise ValueError("other has a different phase grid; bounds must share phases_deg")
         if self.omega is not None and other.omega is not None and self.omega != other.omega:
             raise ValueError(f"other is at omega={other.omega}, this bound at omega={self.omega}")
-        a, b = self.intervals, other.intervals
-        lo = np.maximum(a[:, :, None, 0], b[:, None, :, 0]).reshape(a.shape[0], -1)
-        hi = np.minimum(a[:, :, None, 1], b[:, None, :, 1]).reshape(a.shape[0], -1)
-        valid = lo < hi
-        lo = np.where(valid, lo, np.inf)
-        order = np.argsort(lo, axis=-1, kind="stable")
-        lo = np.take_along_axis(lo, order, -1)
-        hi = np.take_along_axis(hi, order, -1)
-        valid = np.take_along_axis(valid, order, -1)
         omega = self.omega if self.omega is not None else other.omega
-        return Bound(f"{self.spec} & {other.spec}", self.phases_deg, _compact(lo, hi, valid), omega)
+        exact = None
+        if self.exact is not None and other.exact is not None:
+            first, second = self.exact, other.exact
+            exact = lambda ph: _intersect_intervals(first(ph), second(ph))  # noqa: E731
+        return Bound(f"{self.spec} & {other.spec}", self.phases_deg,
+                     _intersect_intervals(self.intervals, other.intervals), omega, exact)
 
     # -- helpers ------------------------------------------------------------------------
     def _extended_grid(self) -> tuple[np.ndarray, np.ndarray]:
@@ -283,6 +397,19 @@ class Bound:
             return np.any((sel[..., 0] <= m[..., None]) & (m[..., None] <= sel[..., 1]), axis=-1)
 
         return inside & ok(k_lo) & ok(k_hi)
+
+
+def _intersect_intervals(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise intersection of two interval sets ``(n, k, 2)`` and ``(n, l, 2)``."""
+    lo = np.maximum(a[:, :, None, 0], b[:, None, :, 0]).reshape(a.shape[0], -1)
+    hi = np.minimum(a[:, :, None, 1], b[:, None, :, 1]).reshape(a.shape[0], -1)
+    valid = lo < hi
+    lo = np.where(valid, lo, np.inf)
+    order = np.argsort(lo, axis=-1, kind="stable")
+    lo = np.take_along_axis(lo, order, -1)
+    hi = np.take_along_axis(hi, order, -1)
+    valid = np.take_along_axis(valid, order, -1)
+    return _compact(lo, hi, valid)
 
 
 # --------------------------------------------------------------------------------------------
@@ -543,7 +670,8 @@ def _geometry(template: np.ndarray, nominal: complex) -> _Geometry:
 # public entry points
 # --------------------------------------------------------------------------------------------
 def bound(
-    template: np.ndarray, nominal: complex, spec: str, weight: float, phases_deg: np.ndarray
+    template: np.ndarray, nominal: complex, spec: str, weight: float, phases_deg: np.ndarray,
+    disk_radius: float = 0.0,
 ) -> Bound:
     """Bound of a closed-loop magnitude specification at one frequency.
 
@@ -561,6 +689,10 @@ def bound(
         The bound W > 0 at this frequency (linear magnitude).
     phases_deg : array_like
         Strictly ascending phases of the nominal open loop, degrees within [-360, 0].
+    disk_radius : float
+        Unstructured multiplicative uncertainty on every template point: the plants
+        ``P_i (1 + delta)``, ``|delta| <= disk_radius < 1``, all satisfy the bound (exact: the
+        image of the disk against the spec's region in the L plane, one quadratic per point).
 
     Returns
     -------
@@ -578,14 +710,28 @@ def bound(
         raise ValueError(f"spec must be one of {MAGNITUDE_KINDS}, got {spec!r}")
     w = _check_positive("weight", weight)
     phases = _check_phases(phases_deg)
-    return Bound(spec, phases, _closed_loop_intervals(_geometry(t, p0), phases, spec, w))
+    rho = _check_radius(disk_radius)
+    geometry = _geometry(t, p0)
+    exact = _closed_loop_exact(geometry, spec, w, rho)
+    return Bound(spec, phases, exact(phases), exact=exact)
+
+
+def _closed_loop_exact(geometry: "_Geometry", spec: str, weight: float,
+                       rho: float = 0.0) -> Callable[[np.ndarray], np.ndarray]:
+    """The closed form of one closed-loop spec as a function of the phases."""
+    if rho > 0:
+        return lambda ph: _disk_intervals(geometry, np.asarray(ph, dtype=float), spec, weight, rho)
+    return lambda ph: _closed_loop_intervals(geometry, np.asarray(ph, dtype=float), spec, weight)
 
 
 def tracking_bound(template: np.ndarray, nominal: complex, delta_db: float, phases_deg: np.ndarray) -> Bound:
     """Tracking bound: spread of ``|L/(1+L)|`` over the template at most ``delta_db``.
 
-    Exact in magnitude at each grid phase, from the pair quadratics of the module docstring;
-    cost O(n_points**2 n_phase), so pass template boundary points.
+    Exact in magnitude at each grid phase: the union of the forbidden intervals of all ordered
+    point pairs (the pair quadratics of the module docstring), computed from the few pairs that
+    can be extreme (see :func:`_extreme_pairs`), so the cost is
+    O(n_points n_phase (e_near + e_far)) with ``e`` the number of envelope pieces per phase
+    (tens for a 1000-point template), not O(n_points**2 n_phase).
 
     Parameters
     ----------
@@ -605,20 +751,26 @@ def tracking_bound(template: np.ndarray, nominal: complex, delta_db: float, phas
     t, p0 = _check_template(template, nominal)
     delta = _check_positive("delta_db", delta_db)
     phases = _check_phases(phases_deg)
-    rel = t / p0
-    r, th = np.abs(rel), np.angle(rel)
-    i, k = np.nonzero(~np.eye(t.size, dtype=bool))
-    if i.size == 0:  # a single point has no spread
+    if t.size == 1:  # a single point has no spread
         return Bound("tracking", phases, np.array([[[-np.inf, np.inf]]] * phases.size))
+    near, far = _extreme_pairs(p0 / t, np.deg2rad(phases))
+    return Bound("tracking", phases, _pair_intervals(t / p0, delta, phases, near, far))
+
+
+def _pair_intervals(rel: np.ndarray, delta: float, phases: np.ndarray, i: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Allowed intervals of the pair conditions ``|T_i| <= D |T_k|`` for the ordered pairs
+    ``(i[p, j], k[p, j])`` at phase ``p`` (index arrays of shape (n_phase, n_pairs))."""
+    r, th = np.abs(rel), np.angle(rel)
     d2 = 10.0 ** (delta / 10.0)
-    ri, rk = r[i], r[k]
-    alpha = ri * ri * rk * rk * (1.0 - d2)
-    gamma = ri * ri - d2 * rk * rk
-    chunk = max(1, _PAIR_CHUNK // i.size)
+    chunk = max(1, _PAIR_CHUNK // max(i.shape[1], 1))
     pieces = []
     for start in range(0, phases.size, chunk):
-        phi = np.deg2rad(phases[start : start + chunk])[:, None]
-        beta = 2.0 * ri * rk * (ri * np.cos(phi + th[k]) - d2 * rk * np.cos(phi + th[i]))
+        sl = slice(start, start + chunk)
+        ri, rk, ti, tk = r[i[sl]], r[k[sl]], th[i[sl]], th[k[sl]]
+        phi = np.deg2rad(phases[sl])[:, None]
+        alpha = ri * ri * rk * rk * (1.0 - d2)
+        gamma = ri * ri - d2 * rk * rk
+        beta = 2.0 * ri * rk * (ri * np.cos(phi + tk) - d2 * rk * np.cos(phi + ti))
         disc = beta * beta - 4.0 * alpha * gamma
         sq = np.sqrt(np.maximum(disc, 0.0))
         qq = -0.5 * (beta + np.where(beta >= 0, sq, -sq))
@@ -629,7 +781,60 @@ def tracking_bound(template: np.ndarray, nominal: complex, delta_db: float, phas
         lo_db = _db(np.where(hit, np.maximum(m_lo, 0.0), np.inf))
         hi_db = _db(np.where(hit, m_hi, np.inf))
         pieces.append(_allowed_from_forbidden(lo_db, hi_db))
-    return Bound("tracking", phases, _stack_rows(pieces))
+    return _stack_rows(pieces)
+
+
+def _extreme_pairs(w: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ordered pairs whose forbidden intervals make up the tracking bound, per phase.
+
+    With ``w_i = P0 / P_i`` and ``L0 = m exp(j phi)``, ``|T_i| = m / |w_i + L0|``: the largest
+    ``|T|`` belongs to the point nearest to ``q = -L0`` and the smallest to the farthest. On the
+    ray ``q = -m exp(j phi)``, ``m >= 0``, the squared distances are ``m**2 + l_i(m)`` with
+    lines ``l_i(m) = |w_i|**2 + 2 m Re(w_i exp(-j phi))``, so the nearest points are the lines
+    of the lower envelope of the ``l_i`` over ``m >= 0`` and the farthest those of the upper
+    envelope. The spread exceeds ``D`` at ``m`` exactly when ``|T_near(m)| > D |T_far(m)|``,
+    i.e. ``m`` lies in the forbidden interval of the pair (near, far); and the forbidden
+    interval of ANY pair lies inside the forbidden set of the template. So the union over the
+    pairs (envelope line below) x (envelope line above) equals the union over all n**2 pairs:
+    the same bound, exactly (the same pair formula, on a subset of pairs that covers it).
+
+    Returns index arrays ``(near, far)`` of shape (n_phase, n_pairs), padded by repetition.
+    """
+    b = np.abs(w) ** 2
+    a = 2.0 * (w.real[None, :] * np.cos(phi)[:, None] + w.imag[None, :] * np.sin(phi)[:, None])
+    low = _envelope(a, b, lower=True)
+    up = _envelope(a, b, lower=False)
+    n_phase = phi.size
+    near = np.repeat(low, up.shape[1], axis=1)
+    far = np.tile(up, (1, low.shape[1]))
+    return near.reshape(n_phase, -1), far.reshape(n_phase, -1)
+
+
+def _envelope(a: np.ndarray, b: np.ndarray, lower: bool) -> np.ndarray:
+    """Indices of the lines ``b_i + a[p, i] m`` on the lower (upper) envelope over ``m >= 0``.
+
+    Walks the envelope from ``m = 0`` for all phases at once: from the current line, the next
+    one is, among the lines with a smaller (larger) slope, the one it meets first. Every step
+    strictly lowers (raises) the slope, so the walk ends after at most n steps; it records
+    the lines of shape (n_phase, n_steps), padded by repeating the last line of each phase.
+    """
+    sign = 1.0 if lower else -1.0
+    a, b = sign * a, sign * b  # the upper envelope is the lower one of the negated lines
+    rows = np.arange(a.shape[0])
+    first = b == b.min()
+    cur = np.argmin(np.where(first[None, :], a, np.inf), axis=1)
+    out = [cur]
+    while True:
+        ac = a[rows, cur][:, None]
+        steeper = a < ac
+        if not steeper.any():
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            meet = np.where(steeper, (b[None, :] - b[cur][:, None]) / (ac - a), np.inf)
+        nxt = np.argmin(meet, axis=1)
+        cur = np.where(steeper.any(axis=1), nxt, cur)
+        out.append(cur)
+    return np.stack(out, axis=1)
 
 
 def enclosure_bound(boundary: np.ndarray, nominal: complex, phases_deg: np.ndarray) -> Bound:
@@ -779,6 +984,29 @@ def _tracking_on_boundary(t: np.ndarray, p0: complex, delta_db: float, phases: n
     return b
 
 
+def _general_exact(t: np.ndarray, p0: complex, coeffs: tuple, weight: float,
+                   rho: float) -> Callable[[np.ndarray], np.ndarray]:
+    return lambda ph: general_intervals(t, p0, coeffs, weight, ph, rho)
+
+
+def _radii(value: Any, omega: np.ndarray) -> np.ndarray:
+    """Disk radius per frequency from None, a constant, an array (n_omega,) or a callable."""
+    if value is None:
+        return np.zeros(omega.size)
+    raw = value(omega) if callable(value) else value
+    r = np.broadcast_to(real_array("disk_radius", raw), omega.shape) if np.ndim(raw) <= 1 else np.asarray(raw)
+    if r.shape != omega.shape or not np.all((r >= 0) & (r < 1)):
+        raise ValueError(f"disk_radius must be in [0, 1), a constant or one per frequency {omega.shape}, "
+                         f"got {short_repr(value)}")
+    return np.asarray(r, dtype=float)
+
+
+def _tracking_exact(track: Callable[..., Bound], t: np.ndarray, p0: complex,
+                    delta: float) -> Callable[[np.ndarray], np.ndarray]:
+    """The tracking computation used for a bound, as a function of (ascending, unique) phases."""
+    return lambda ph: track(t, p0, delta, np.asarray(ph, dtype=float)).intervals
+
+
 def bounds(
     templates: Any,
     nominal: Any,
@@ -786,6 +1014,7 @@ def bounds(
     omega: np.ndarray,
     phases_deg: np.ndarray,
     tracking_max_points: int = 200,
+    disk_radius: Any = None,
 ) -> BoundSet:
     """Bounds of all specifications at all frequencies, their intersections, and conflicts.
 
@@ -814,6 +1043,13 @@ def bounds(
         out of the polygon between boundary samples. Relative phases are wrapped to
         (-180, 180] for this; a template whose relative phases span 180 degrees or more falls
         back to every pair (exact, O(n_points**2)).
+    disk_radius : float, array_like, callable or None
+        Unstructured multiplicative uncertainty around every template point, ``P_i (1 +
+        delta)`` with ``|delta| <= rho(omega) < 1``: a constant, one radius per frequency
+        ``(n_omega,)`` or a callable of omega. Default: the template's own ``disk_radius``
+        attribute if it has one, else none. The closed-loop and general bounds account for it
+        exactly (see :func:`bound`, :func:`general_intervals`); tracking bounds do not support
+        it (ValueError): add points on each disk's boundary to the template instead.
 
     Returns
     -------
@@ -841,6 +1077,7 @@ def bounds(
         if getattr(s, "kind", None) not in SPEC_KINDS:
             raise ValueError(f"specs must be spec objects with a known kind, got {s!r}")
     labels = tuple(s.label for s in specs)
+    radii = _radii(getattr(templates, "disk_radius", None) if disk_radius is None else disk_radius, w)
     per_spec: list[list[Bound | None]] = [[] for _ in specs]
     combined: list[Bound] = []
     report: list[Infeasibility] = []
@@ -853,20 +1090,30 @@ def bounds(
             if not bool(s.active(om)):
                 per_spec[j].append(None)
                 continue
-            if s.kind == "tracking" and t.size > tracking_max_points:
-                b = _tracking_on_boundary(t, p0, float(s.delta_db(om)), phases)
+            if s.kind == "tracking" and radii[k] > 0:
+                raise ValueError(f"specs: tracking bounds with disk uncertainty (disk_radius={radii[k]:g} at "
+                                 f"omega={om:g}) are not supported; sample the disk boundaries into the template")
+            if s.kind in GENERAL_KINDS:
+                wt = _check_positive(f"weight of {s.label} at omega={om}", s.weight(om))
+                coeffs = s.coefficients(om, t)
+                exact = _general_exact(t, p0, coeffs, wt, float(radii[k]))
+                b = Bound(s.kind, phases, exact(phases))
             elif s.kind == "tracking":
-                b = tracking_bound(t, p0, float(s.delta_db(om)), phases)
+                delta = float(s.delta_db(om))
+                track = _tracking_on_boundary if t.size > tracking_max_points else tracking_bound
+                b = track(t, p0, delta, phases)
+                exact = _tracking_exact(track, t, p0, delta)
             else:
                 wt = _check_positive(f"weight of {s.label} at omega={om}", s.weight(om))
-                b = Bound(s.kind, phases, _closed_loop_intervals(geometry, phases, s.kind, wt))
-            b = Bound(s.label, phases, b.intervals, float(om))
+                exact = _closed_loop_exact(geometry, s.kind, wt, float(radii[k]))
+                b = Bound(s.kind, phases, exact(phases))
+            b = Bound(s.label, phases, b.intervals, float(om), exact)
             per_spec[j].append(b)
             active.append(b)
-        total = Bound("all", phases, everything, float(om))
+        total = Bound("all", phases, everything, float(om), lambda ph: np.tile([[[-np.inf, np.inf]]], (len(ph), 1, 1)))
         for b in active:
             total = total.intersect(b)
-        combined.append(Bound("all", phases, total.intervals, float(om)))
+        combined.append(total.relabel("all", float(om)))
         report.extend(_conflicts(active, total, float(om)))
     return BoundSet(w, phases, labels, tuple(tuple(p) for p in per_spec), tuple(combined), tuple(report))
 
@@ -887,3 +1134,191 @@ def _conflicts(active: list[Bound], total: Bound, omega: float) -> list[Infeasib
     if pairs:
         return pairs
     return [Infeasibility(omega, tuple(b.spec for b in active), "each pair overlaps but all together allow nothing")]
+
+
+# --------------------------------------------------------------------------------------------
+# the general form |(A + B L)/(C + D L)| <= W, and disk (multiplicative) uncertainty
+# --------------------------------------------------------------------------------------------
+def _quadratic_forbidden(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Forbidden set ``{m > 0 : a m**2 + b m + c > 0}`` as two open intervals in log10 m,
+    ``(lo1, hi1)`` and ``(lo2, hi2)`` (empty: ``(inf, inf)``). Roots by the cancellation-free
+    pair ``q / a``, ``c / q``; ``a == 0`` is the linear case."""
+    inf = np.full(np.broadcast(a, b, c).shape, np.inf)
+    lo1, hi1, lo2, hi2 = inf.copy(), inf.copy(), inf.copy(), inf.copy()
+    disc = b * b - 4.0 * a * c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        q = -0.5 * (b + np.where(b >= 0, sq, -sq))
+        ra, rb = q / a, np.where(q != 0, c / q, 0.0)
+        r1, r2 = np.minimum(ra, rb), np.maximum(ra, rb)
+        lin = np.where(b != 0, -c / b, np.nan)
+    lg1 = _lg(np.maximum(r1, 0.0))
+    lg2 = _lg(np.maximum(r2, 0.0))
+    every = np.full(inf.shape, -np.inf)
+    # a > 0: forbidden outside [r1, r2] (everything when disc <= 0)
+    pos = a > 0
+    all_pos = pos & ((disc <= 0) | (r2 <= 0))
+    two = pos & (disc > 0) & (r2 > 0)
+    lo1 = np.where(all_pos, every, lo1)
+    hi1 = np.where(all_pos, np.inf, hi1)
+    lo1 = np.where(two & (r1 > 0), -np.inf, lo1)
+    hi1 = np.where(two & (r1 > 0), lg1, hi1)
+    lo2 = np.where(two, lg2, lo2)
+    hi2 = np.where(two, np.inf, hi2)
+    # a < 0: forbidden inside (r1, r2)
+    neg = (a < 0) & (disc > 0) & (r2 > 0)
+    lo1 = np.where(neg, lg1, lo1)  # log10(0) = -inf when r1 <= 0
+    hi1 = np.where(neg, lg2, hi1)
+    # a == 0: b m + c > 0
+    zero = a == 0
+    lg_lin = _lg(np.where(lin > 0, lin, 1.0))
+    up = zero & (b > 0)
+    lo1 = np.where(up, np.where(lin > 0, lg_lin, -np.inf), lo1)
+    hi1 = np.where(up, np.inf, hi1)
+    down = zero & (b < 0) & (lin > 0)
+    lo1 = np.where(down, -np.inf, lo1)
+    hi1 = np.where(down, lg_lin, hi1)
+    flat = zero & (b == 0) & (c > 0)
+    lo1 = np.where(flat, -np.inf, lo1)
+    hi1 = np.where(flat, np.inf, hi1)
+    return lo1, hi1, lo2, hi2
+
+
+def _region(coeffs: tuple[np.ndarray, ...], w: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``|A + B L| <= w |C + D L|`` as ``alpha |L|**2 + 2 Re(beta L) + gamma <= 0``."""
+    a, b, c, d = coeffs
+    w2 = w * w
+    alpha = np.abs(b) ** 2 - w2 * np.abs(d) ** 2
+    beta = np.conj(a) * b - w2 * np.conj(c) * d
+    gamma = np.abs(a) ** 2 - w2 * np.abs(c) ** 2
+    return alpha, beta, gamma
+
+
+def _general_forbidden(u: np.ndarray, region: tuple[np.ndarray, ...], rho: float) -> list[tuple[np.ndarray, ...]]:
+    """Forbidden log10 m of ``L = m u (1 + delta)``, ``|delta| <= rho``, leaving the region
+    ``alpha |L|**2 + 2 Re(beta L) + gamma <= 0`` for some delta (exact, disk against disk)."""
+    alpha, beta, gamma = region
+    au, ru = np.abs(u), np.real
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c0 = np.where(alpha != 0, -np.conj(beta) / alpha, 0.0)  # centre of the boundary circle
+        r2 = np.where(alpha != 0, (np.abs(beta) ** 2 - alpha * gamma) / (alpha * alpha), 0.0)
+    r0 = np.sqrt(np.maximum(r2, 0.0))
+    re_uc = ru(u * np.conj(c0))
+    k = (1.0 - rho * rho) * au * au
+    k0 = np.abs(c0) ** 2 - r2
+    # alpha > 0, the allowed region is a disk: |m u - c0| + m rho |u| <= r0
+    qa_p, qb_p = k, 2.0 * (r0 * rho * au - re_uc)
+    # alpha < 0, the exterior of a disk: |m u - c0| >= r0 + m rho |u|  (forbidden where < )
+    qa_n, qb_n = -k, 2.0 * (re_uc + r0 * rho * au)
+    # alpha == 0, a half-plane: 2 m (Re(beta u) + |beta| rho |u|) + gamma <= 0
+    qb_0 = 2.0 * (ru(beta * u) + np.abs(beta) * rho * au)
+    pos, neg = alpha > 0, alpha < 0
+    a = np.where(pos, qa_p, np.where(neg, qa_n, 0.0))
+    b = np.where(pos, qb_p, np.where(neg, qb_n, qb_0))
+    c = np.where(pos, k0, np.where(neg, -k0, gamma))
+    empty = pos & (r2 < 0)  # nothing allowed
+    free = neg & (r2 < 0)  # everything allowed
+    a = np.where(empty, 0.0, np.where(free, 0.0, a))
+    b = np.where(empty | free, 0.0, b)
+    c = np.where(empty, 1.0, np.where(free, -1.0, c))
+    out = [_quadratic_forbidden(a, b, c)]
+    if rho > 0:  # the disk's radius must fit: m rho |u| <= r0
+        with np.errstate(divide="ignore"):
+            cut = np.where(pos & ~empty, _lg(r0 / (rho * au)), np.inf)
+        inf = np.full(cut.shape, np.inf)
+        out.append((cut, inf, inf, inf))
+    return out
+
+
+def _disk_forbidden(kind: str, u: np.ndarray, abs_p: np.ndarray, w: float, rho: float) -> list[tuple[np.ndarray, ...]]:
+    """Forbidden log10 m of the five closed-loop kinds with a multiplicative disk ``rho`` on
+    every template point (exact): ``P = P_i (1 + delta)``, ``L = m u (1 + delta)``."""
+    one, zero = np.ones(1, complex), np.zeros(1, complex)
+    if kind in ("stability", "sensor_noise"):
+        return _general_forbidden(u, _region((zero, one, one, one), w), rho)
+    if kind == "output_disturbance":
+        return _general_forbidden(u, _region((one, zero, one, one), w), rho)
+    au = np.abs(u)
+    if kind == "control_effort":
+        # G = m u / P_i is not perturbed: |1 + m u| - m rho |u| >= m |u| / (|P_i| W)
+        kappa = rho + 1.0 / (abs_p * w)
+        return [_quadratic_forbidden(au * au * (kappa * kappa - 1.0), -2.0 * np.real(u), -np.ones(u.shape))]
+    # input disturbance: |1/(1 + delta) + m u| >= |P_i| / W; 1/(1 + delta) fills the disk
+    # centred 1/(1 - rho^2) with radius rho/(1 - rho^2)
+    c1, r1 = 1.0 / (1.0 - rho * rho), rho / (1.0 - rho * rho)
+    need = abs_p / w + r1
+    return [_quadratic_forbidden(-au * au, -2.0 * c1 * np.real(u), need * need - c1 * c1)]
+
+
+def _forbidden_to_allowed(pieces: list[tuple[np.ndarray, ...]]) -> np.ndarray:
+    """Allowed intervals (dB) from lists of forbidden log10 intervals ``(rows, n)`` each."""
+    lo = np.concatenate([p[k] for p in pieces for k in (0, 2)], axis=1)
+    hi = np.concatenate([p[k] for p in pieces for k in (1, 3)], axis=1)
+    keep = np.any(lo < np.inf, axis=0)  # drop the columns that are empty at every phase
+    return 20.0 * _allowed_from_forbidden(lo[:, keep], hi[:, keep])
+
+
+def _phase_blocks(phases: np.ndarray, n_points: int, rows_fn: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    rows = max(1, _BLOCK // max(1, n_points))
+    pieces = [rows_fn(np.exp(1j * np.deg2rad(phases[start:start + rows]))[:, None])
+              for start in range(0, phases.size, rows)]
+    return _stack_rows(pieces)
+
+
+def general_intervals(template: np.ndarray, nominal: complex, coefficients: Sequence[Any], weight: float,
+                      phases_deg: np.ndarray, disk_radius: float = 0.0) -> np.ndarray:
+    """Allowed nominal-loop magnitudes of ``|(A + B L)/(C + D L)| <= W`` (the toolbox's genbnds form).
+
+    ``L = L0 P_i / P0`` is the loop of template point ``i``; with a disk, ``L = L0 P_i (1 +
+    delta) / P0`` for every ``|delta| <= disk_radius``. Per point and phase the condition is
+    ``alpha |L|**2 + 2 Re(beta L) + gamma <= 0`` (a disk, a disk's exterior or a half-plane in
+    the L plane), and the image of the uncertainty disk lies in it exactly when a quadratic in
+    ``m = |L0|`` (and, for a disk region, a linear cut) holds: exact, closed form.
+
+    Parameters
+    ----------
+    template : array_like
+        Complex plant values at one frequency, (n_points,).
+    nominal : complex
+        Nominal plant value.
+    coefficients : sequence of 4 array_like
+        ``A, B, C, D`` at this frequency, complex scalars or one per point (n_points,). They
+        must not depend on the perturbation ``delta`` when ``disk_radius > 0``.
+    weight : float
+        ``W > 0``.
+    phases_deg : array_like
+        Phases of the nominal loop, degrees within [-360, 0] (any order).
+    disk_radius : float
+        Multiplicative disk radius in [0, 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        Intervals ``(n_phase, k, 2)`` in dB (layout of :attr:`Bound.intervals`).
+    """
+    t, p0 = _check_template(template, nominal)
+    w = _check_positive("weight", weight)
+    rho = _check_radius(disk_radius)
+    if len(coefficients) != 4:
+        raise ValueError(f"coefficients must be (A, B, C, D), got {len(coefficients)} entries")
+    coeffs = tuple(np.broadcast_to(complex_array(name, x), t.shape) for name, x in zip("ABCD", coefficients))
+    for name, x in zip("ABCD", coeffs):
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"coefficient {name} is not finite")
+    region = _region(coeffs, w)
+    q = t / p0
+    phases = np.asarray(phases_deg, dtype=float)
+    return _phase_blocks(phases, t.size, lambda e: _forbidden_to_allowed(_general_forbidden(e * q, region, rho)))
+
+
+def _check_radius(disk_radius: Any) -> float:
+    rho = float(np.asarray(disk_radius, dtype=float)) if not isinstance(disk_radius, (str, bytes)) else np.nan
+    if not (0.0 <= rho < 1.0):
+        raise ValueError(f"disk_radius must lie in [0, 1) (a multiplicative disk), got {short_repr(disk_radius)}")
+    return rho
+
+
+def _disk_intervals(geometry: "_Geometry", phases: np.ndarray, kind: str, weight: float, rho: float) -> np.ndarray:
+    q = 10.0 ** geometry.ratio_lg * (geometry.cos_theta + 1j * geometry.sin_theta)
+    return _phase_blocks(phases, q.size, lambda e: _forbidden_to_allowed(
+        _disk_forbidden(kind, e * q, geometry.abs_p, weight, rho)))
