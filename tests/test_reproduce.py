@@ -35,7 +35,7 @@ TABLES = {"table2", "table2_identification", "table4", "table4_pattern", "table5
           "eq11", "series_convergence", "fem_convergence", "errata", "parameters", "specifications",
           "designs", "design_comparison", "cost_of_feedback", "distributed_check", "test_signals"}
 DESIGN_KEYS = {"output_unit", "alpha", "tip_mass_range_kg", "disturbance_band_rad_s", "controller",
-               "prefilter", "checks"}
+               "prefilter", "checks", "distributed"}
 
 
 def _run(argv: list[str]) -> tuple[int, str, str]:
@@ -233,6 +233,18 @@ def test_design_json_schema_and_controller(run):
     costs = {r["quantity"]: r for r in _read_csv(run["out"] / "tables" / "cost_of_feedback.csv")}
     for omega, key in ((1e4, "G_1e4"), (1e5, "G_1e5")):
         assert abs(G(1j * omega)) == pytest.approx(float(costs[key]["automatic"]), rel=1e-9)
+
+
+def test_design_json_distributed_entry(run):
+    """Issue 15: the design on the distributed-parameter family, verified on >= 500 members."""
+    block = json.loads((run["out"] / "design.json").read_text(encoding="utf-8"))["distributed"]
+    assert {"parameter_box", "controller", "prefilter", "checks"} <= set(block)
+    assert block["n_members"] >= 500
+    assert {"robust_stability", "output_disturbance", "input_disturbance", "closed_loop_stability",
+            "step_overshoot", "step_settling_time"} <= set(block["checks"])
+    G, F = _zpk(block["controller"]), _zpk(block["prefilter"])
+    assert abs(F(0)) == pytest.approx(1.0, rel=1e-6)
+    assert (run["out"] / "tables" / "dps_design_comparison.csv").is_file()
 
 
 def test_design_comparison_is_consistent_with_design_json(run):

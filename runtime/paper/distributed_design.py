@@ -175,13 +175,20 @@ def nyquist_stable(family: dps.DistributedFamily, controller: Controller,
     if not isinstance(controller, Controller):
         raise TypeError(f"controller must be a Controller, got {type(controller).__name__}")
     w = np.geomspace(omega_range[0], omega_range[1], 1100)
+
+    def one_plus_loop(x: np.ndarray) -> np.ndarray:
+        return 1.0 + controller.at_omega(x)[None, :] * family.response(x)
+
+    f = one_plus_loop(w)
     for _ in range(14):
-        f = 1.0 + controller.at_omega(w)[None, :] * family.response(w)
         step = np.abs(np.angle(f[:, 1:] / f[:, :-1]))
         big = np.any(step > 0.3, axis=0)
         if not big.any():
             break
-        w = np.sort(np.concatenate([w, np.sqrt(w[:-1][big] * w[1:][big])]))
+        new = np.sqrt(w[:-1][big] * w[1:][big])       # only the new points are evaluated
+        order = np.argsort(np.concatenate([w, new]), kind="stable")
+        w = np.concatenate([w, new])[order]
+        f = np.concatenate([f, one_plus_loop(new)], axis=1)[:, order]
     else:
         raise ValueError("nyquist_stable: the phase of 1 + L could not be resolved (a member passes "
                          "through -1: marginal stability)")
@@ -331,23 +338,29 @@ def design(prob: DpsProblem, warm_start: Controller, *, max_rounds: int = 4, mar
 
 
 #: Candidate tops of the prefilter's shaping band (fractions of the notch frequency) and corner
-#: frequencies of its double roll-off pole (0: none), judged by the step on the vertices.
-PREFILTER_TOPS = (0.33, 0.5)
+#: frequencies of its double roll-off pole (0: none), judged by the step (see :func:`_prefilter`).
+PREFILTER_TOPS = (0.2, 0.33, 0.5)
 ROLL_OFF = (60.0, 100.0, 200.0, 0.0)
 
 
 def _prefilter(prob: DpsProblem, G: Controller, members: dps.DistributedFamily):
     """Notch (the lightly damped zeros of ``G``) x ``design_prefilter`` below the notch x roll-off.
 
-    As :func:`trilayer.runtime.paper.designs._prefilter`: the candidates (band tops x roll-off
-    corners) are judged by the unit step (:func:`step_metrics`) of the box's vertices at the
-    heaviest tip mass; the fastest-settling one with overshoot within 95 % of the limit wins.
+    As :func:`trilayer.runtime.paper.designs._prefilter`: every candidate (band top x roll-off
+    corner) is judged by the unit step (:func:`step_responses`) of every vertex of the box at
+    both tip-mass ends (the slowest members are vertices at 0 mg); the fastest-settling one with overshoot within 95 % of
+    its limit wins. (Choosing the least peak voltage among those that settle in time on the
+    judging members, as the Eq. (11) design does, picked a slower candidate whose settling time
+    reached 0.46 s on members it was not judged on.)
     """
     notch = _designs._notch(G)
     zeros = [e.omega_n for e in notch.elements if isinstance(e, ComplexZero)]
     lo, hi = prob.tracking.band
-    judge = dps.sample(prob.box, sampling="vertices", tip_masses=[prob.box.tip_mass[1]])
-    T_step = qft.closed_loop_response(judge.response(STEP_OMEGA), G, STEP_OMEGA)
+    judge = dps.sample(prob.box, sampling="vertices")   # every vertex at both tip-mass ends
+    P = judge.response(STEP_OMEGA)
+    g = G.at_omega(STEP_OMEGA)[None]
+    T_step = P * g / (1 + P * g)
+    spec = prob.step_spec
     best, best_key = None, None
     for top_f in PREFILTER_TOPS:
         top = min([hi] + [top_f * z for z in zeros])
@@ -358,8 +371,9 @@ def _prefilter(prob: DpsProblem, G: Controller, members: dps.DistributedFamily):
         for w_r in ROLL_OFF:
             F = Controller(pre.prefilter.elements + notch.elements
                            + ((qft.RealPole(w_r), qft.RealPole(w_r)) if w_r else ()))
-            over, settle = step_metrics(T_step * F.at_omega(STEP_OMEGA)[None], prob.step_spec.settling_band)
-            key = (bool(over.max() > 0.95 * prob.step_spec.overshoot), float(settle.max()))
+            f = F.at_omega(STEP_OMEGA)[None]
+            over, settle = step_metrics(T_step * f, spec.settling_band)
+            key = (bool(over.max() > 0.95 * spec.overshoot), float(settle.max()))
             if best_key is None or key < best_key:
                 best, best_key = (F, pre), key
     return best
@@ -391,9 +405,11 @@ def design_json(prob: DpsProblem, design_: Design, verification: Verification) -
 
 
 #: Frequency grid of :func:`step_responses`, rad/s: 0.05 rad/s steps to 200 rad/s (the
-#: lightly damped closed-loop poles near the first mode are ~0.5 rad/s wide), 0.4 rad/s to 4e3
-#: (|F T| < 1e-3 beyond for the designs here; the truncation is reported).
-STEP_OMEGA = np.concatenate([np.arange(0.025, 200.0, 0.05), np.arange(200.2, 4000.0, 0.4)])
+#: lightly damped closed-loop poles near the first mode are ~0.5 rad/s wide), 1 rad/s to 1e3,
+#: 4 rad/s to 4e3. Against a grid twice as fine in every piece and extended to 2e4 rad/s the step
+#: responses of the DPS design differ by 1.1e-4 (of a unit step; the settling band is 0.02).
+STEP_OMEGA = np.concatenate([np.arange(0.025, 200.0, 0.05), np.arange(200.5, 1000.0, 1.0),
+                             np.arange(1002.0, 4000.0, 4.0)])
 #: Times of :func:`step_responses`, s.
 STEP_T = np.linspace(0.0, 1.2, 401)
 
@@ -446,7 +462,7 @@ def step_metrics(closed_loop: np.ndarray, band: float = 0.02) -> tuple[np.ndarra
     return y.max(axis=1) - 1.0, settle
 
 
-def step_checks(prob: DpsProblem, controller: Controller, prefilter: Controller, n_members: int = 200,
+def step_checks(prob: DpsProblem, controller: Controller, prefilter: Controller, n_members: int | None = None,
                 seed: int = 3) -> dict[str, dict[str, Any]]:
     """Overshoot and 2 % settling time of the unit step on ``n_members`` of the check sampling.
 
@@ -454,8 +470,8 @@ def step_checks(prob: DpsProblem, controller: Controller, prefilter: Controller,
     ----------
     prob : DpsProblem
     controller, prefilter : Controller
-    n_members : int
-        members drawn (without replacement, seeded) from ``prob.check``.
+    n_members : int, optional
+        members drawn (without replacement, seeded) from ``prob.check`` (default: all of them).
     seed : int
 
     Returns
@@ -465,7 +481,8 @@ def step_checks(prob: DpsProblem, controller: Controller, prefilter: Controller,
         with ``"n_members"`` and ``"truncation"`` (largest ``|F T|`` at the top of the grid).
     """
     rng = np.random.default_rng(seed)
-    n = min(n_members, prob.check.n_members)
+    n = prob.check.n_members if n_members is None else min(qft.check_count("n_members", n_members, 1),
+                                                           prob.check.n_members)
     fam = prob.check.subset(np.sort(rng.choice(prob.check.n_members, n, replace=False)))
     H = qft.closed_loop_response(fam.response(STEP_OMEGA), controller, STEP_OMEGA) * prefilter.at_omega(STEP_OMEGA)[None]
     over, settle = step_metrics(H, prob.step_spec.settling_band)

@@ -19,10 +19,12 @@ from trilayer.runtime.paper import distributed_design as dd
 from trilayer.runtime.paper.tables import TABLE4_EXPERIMENTAL, TABLE4_PRINTED
 from trilayer.runtime.report.html import Report
 
-__all__ = ["section", "FEM_OMEGA", "ELEMENT_COUNTS"]
+__all__ = ["section", "FEM_OMEGA", "ELEMENT_COUNTS", "STEP_MEMBERS_OTHERS"]
 
 #: Frequencies of the FEM-error table, rad/s (control band, modes 1-3, beyond).
 FEM_OMEGA = np.geomspace(1.0, 1e5, 121)
+#: Members of the step check for the paper's and the Eq. (11) design (the DPS design: all).
+STEP_MEMBERS_OTHERS = 200
 #: Meshes of the FEM-error table.
 ELEMENT_COUNTS = (1, 2, 3, 4, 6, 8, 12, 16, 24)
 
@@ -108,7 +110,9 @@ def _design(report: Report, p: Parameters, control: Any) -> None:
     for name, d in designs.items():
         v = dd.verify(prob, d.controller)
         checks = dict(v.checks)
-        checks.update(dd.step_checks(prob, d.controller, d.prefilter))
+        # the step on every check member for the new design, on 200 of them for the others
+        n_step = prob.check.n_members if name == "distributed" else STEP_MEMBERS_OTHERS
+        checks.update(dd.step_checks(prob, d.controller, d.prefilter, n_members=n_step))
         results[name] = checks
     names = list(results["distributed"])
     report.text(
@@ -119,7 +123,8 @@ def _design(report: Report, p: Parameters, control: Any) -> None:
         "gain raised for the output-disturbance spec), prefilter against B_L, B_U. Verification on "
         f"{prob.check.n_members} members (every vertex at 0 and 30 mg and 500 uniform random ones; not the "
         "templates): frequency specs with member-wise refinement, closed-loop stability by a vectorised Nyquist "
-        "count, the step specs on 200 of them by sine-transform inversion of F T (no state space exists). "
+        "count, the step specs (overshoot, 2 % settling) by sine-transform inversion of F T (no state space "
+        f"exists) on all of them for the DPS design and on {STEP_MEMBERS_OTHERS} for the others. "
         f"Design {new.info['cpu_seconds']:.1f} CPU-s: {new.info['loop_shaping']}; prefilter: {new.info['prefilter']}.")
     rows = []
     for spec in names:
@@ -130,7 +135,7 @@ def _design(report: Report, p: Parameters, control: Any) -> None:
             row[f"{name}_failing_members"] = c["n_failing"]
         rows.append(row)
     report.rows("dps_design_comparison", "The paper's design, the Eq. (11) automatic design and the DPS design on "
-                "the distributed-parameter family (achieved = worst member; the step rows on 200 members)", rows)
+                "the distributed-parameter family (achieved = worst member)", rows)
     fails = [s for s in names if not results["distributed"][s]["passed"]]
     auto = results["eq11_automatic"]
     report.text(
@@ -143,8 +148,7 @@ def _design(report: Report, p: Parameters, control: Any) -> None:
            "The DPS design does not meet: " + "; ".join(
                f"{s} ({results['distributed'][s]['achieved']:.4g} vs {results['distributed'][s]['required']:.4g}, "
                f"{results['distributed'][s]['n_failing']} members)" for s in fails)
-           + " (the fixed PI zero at 2.4 / settling time leaves a slow doublet; the automatic prefilter "
-             "search judges its candidates on the vertices at 30 mg only)."))
+           + "."))
     G = new.controller
     report.text(f"DPS controller (V/mm): zpk gain {G.gain:.6g}, zeros "
                 + ", ".join(f"{z:.4g}" for z in G.zeros) + "; poles " + ", ".join(f"{q:.4g}" for q in G.poles)
