@@ -44,7 +44,8 @@ from trilayer.runtime.model.params import Parameters
 from trilayer.runtime import atomic, progress as _progress
 from trilayer.runtime.cli import DEFAULT_REPORT_FOLDER
 from trilayer.runtime.paper import errata
-from trilayer.runtime.report import certified_sections, control_sections, model_sections
+from trilayer.runtime.report import (certified_sections, control_sections, distributed_sections,
+                                     model_sections)
 from trilayer.runtime.report.control_sections import ControlResults
 from trilayer.runtime.report.html import Report
 
@@ -272,6 +273,7 @@ def build(p: Parameters, *, progress: Callable[[str], None] = print,
     model_sections.fem_section(report, p, golubev)
     control_sections.control_section(report, control)
     certified_sections.section(report, control, certify)  # also design.json's "certified" entry
+    distributed_sections.section(report, p, control)  # issue 15: design.json "distributed"
     model_sections.errata_section(report, findings)
     if notebooks:
         _notebooks_section(report, control)
