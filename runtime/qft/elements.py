@@ -137,6 +137,24 @@ class Element:
         """
         return self
 
+    def params_response(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """The factor of ``from_params(p[b])`` at ``s`` for a batch of parameter vectors at once
+        (the loop shaper's vectorised merit; no element objects are built).
+
+        Parameters
+        ----------
+        p : numpy.ndarray
+            Free parameters, shape ``(batch, n)`` with ``n = to_params().size``.
+        s : numpy.ndarray
+            Complex points, shape ``(n_s,)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex, shape ``(batch, n_s)``.
+        """
+        return np.broadcast_to(self.response(s), (p.shape[0],) + s.shape)
+
 
 @dataclasses.dataclass(frozen=True)
 class Gain(Element):
@@ -164,6 +182,9 @@ class Gain(Element):
 
     def from_params(self, p: np.ndarray) -> "Gain":
         return Gain(math.copysign(math.exp(p[0]), self.k))
+
+    def params_response(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(math.copysign(1.0, self.k) * np.exp(p[:, :1]), (p.shape[0],) + s.shape) + 0j
 
 
 @dataclasses.dataclass(frozen=True)
@@ -251,6 +272,11 @@ class RealZero(Element):
     def from_params(self, p: np.ndarray) -> "RealZero":
         return RealZero(math.exp(p[0])) if self.omega > 0 else self
 
+    def params_response(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        if self.omega < 0:
+            return super().params_response(p, s)
+        return 1.0 + s[None, :] * np.exp(-p[:, :1])
+
 
 @dataclasses.dataclass(frozen=True)
 class RealPole(Element):
@@ -284,6 +310,18 @@ class RealPole(Element):
 
     def from_params(self, p: np.ndarray) -> "RealPole":
         return RealPole(math.exp(p[0])) if self.omega > 0 else self
+
+    def params_response(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        if self.omega < 0:
+            return super().params_response(p, s)
+        return 1.0 / (1.0 + s[None, :] * np.exp(-p[:, :1]))
+
+
+def _second_batch(s: np.ndarray, log_omega: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``1 + 2 zeta x + x**2``, ``x = s / omega_n``, for a batch of (log omega_n, zeta logit)."""
+    x = s[None, :] * np.exp(-log_omega)[:, None]
+    zeta = np.clip(1.0 / (1.0 + np.exp(-q)), 1e-4, 1.0 - 1e-4)
+    return 1.0 + 2.0 * zeta[:, None] * x + x * x
 
 
 def _zeta_to_param(zeta: float) -> float:
@@ -338,6 +376,11 @@ class ComplexZero(Element):
             return self
         return ComplexZero(math.exp(p[0]), _param_to_zeta(p[1]))
 
+    def params_response(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        if self.zeta <= 0:
+            return super().params_response(p, s)
+        return _second_batch(s, p[:, 0], p[:, 1])
+
 
 @dataclasses.dataclass(frozen=True)
 class ComplexPole(Element):
@@ -382,6 +425,11 @@ class ComplexPole(Element):
             return self
         return ComplexPole(math.exp(p[0]), _param_to_zeta(p[1]))
 
+    def params_response(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        if self.zeta <= 0:
+            return super().params_response(p, s)
+        return 1.0 / _second_batch(s, p[:, 0], p[:, 1])
+
 
 @dataclasses.dataclass(frozen=True)
 class LeadLag(Element):
@@ -425,6 +473,9 @@ class LeadLag(Element):
 
     def from_params(self, p: np.ndarray) -> "LeadLag":
         return LeadLag(math.exp(p[0]), math.exp(p[1]))
+
+    def params_response(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        return (1.0 + s[None, :] * np.exp(-p[:, :1])) / (1.0 + s[None, :] * np.exp(-p[:, 1:2]))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -496,6 +547,11 @@ class SecondOrder(Element):
             zeta_pole=_param_to_zeta(p[3]),
         )
 
+    def params_response(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        if self.zeta_zero <= 0 or self.zeta_pole <= 0:
+            return super().params_response(p, s)
+        return _second_batch(s, p[:, 0], p[:, 1]) / _second_batch(s, p[:, 2], p[:, 3])
+
 
 @dataclasses.dataclass(frozen=True)
 class Notch(Element):
@@ -548,6 +604,11 @@ class Notch(Element):
         if self.zeta_zero <= 0 or self.zeta_pole <= 0:
             return self
         return Notch(math.exp(p[0]), _param_to_zeta(p[1]), _param_to_zeta(p[2]))
+
+    def params_response(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        if self.zeta_zero <= 0 or self.zeta_pole <= 0:
+            return super().params_response(p, s)
+        return _second_batch(s, p[:, 0], p[:, 1]) / _second_batch(s, p[:, 0], p[:, 2])
 
 
 

@@ -68,8 +68,10 @@ from .checks import check_frequency_specs
 from .controller import Controller
 from .elements import ComplexPole, ComplexZero, Element, Gain, Integrator, Notch, RealPole, RealZero, SecondOrder
 from .realisation import series, state_space_arrays, unity_feedback_matrix, well_scaled_realisation
+from .merit import (LoopMerit, ParametricController, nyquist_grid, origin_poles_of, rhp_poles_of, sqp_refine,
+                    winding_count)
 from .stability import closed_loop_stability
-from .validation import check_real, nominal_response, real_array, complex_array
+from .validation import check_real, complex_array, nominal_response, real_array, zeros_poles_gain
 
 __all__ = [
     "bound_margins",
@@ -97,11 +99,13 @@ class _BoundTable:
     labels: tuple  # spec names per frequency
     components: tuple = ()  # per frequency: the original bounds that were intersected
 
-    def margins(self, loop: np.ndarray) -> np.ndarray:
+    def margins(self, loop: np.ndarray, smooth: bool = False) -> np.ndarray:
         """Signed distance in dB of the nominal loop values ``loop[..., i]`` (at ``omega[i]``)
         to the edge of the allowed region: > 0 inside, < 0 outside (the distance to the
         nearest allowed interval). Between two grid phases the smaller of the two margins is
-        taken, so a positive margin never claims more than the grid computed."""
+        taken, so a positive margin never claims more than the grid computed. ``smooth``:
+        linear interpolation in phase between the two instead (continuous in the loop value:
+        the optimiser's constraints; the verdict never uses it)."""
         with np.errstate(divide="ignore"):
             mag_raw = 20.0 * np.log10(np.abs(loop))
         mag = np.clip(mag_raw, -1e6, 1e6)  # keeps inf - inf out of the interval arithmetic
@@ -120,7 +124,14 @@ class _BoundTable:
         beyond = k >= n_p
         k = np.where(beyond, 0, k)  # between the last grid phase and the first one + 360
         f = np.broadcast_to(np.arange(self.omega.size), mag.shape)
-        m = np.minimum(self._signed(f, j, mag), self._signed(f, k, mag))
+        m_j = np.clip(self._signed(f, j, mag), -_CAP_DB, _CAP_DB)
+        m_k = np.clip(self._signed(f, k, mag), -_CAP_DB, _CAP_DB)
+        if smooth:
+            gap = np.mod(grid[k] - grid[j], 360.0)
+            t = np.where(gap > 0, np.mod(ph - grid[j], 360.0) / np.where(gap > 0, gap, 1.0), 0.0)
+            m = (1.0 - t) * m_j + t * m_k
+        else:
+            m = np.minimum(m_j, m_k)
         if not cyclic:
             m = np.where(beyond & ~on_grid, -_CAP_DB, m)
         m = np.where(np.isnan(mag_raw), -_CAP_DB, m)
@@ -352,30 +363,55 @@ def default_structure(
     omega_min: float,
     omega_max: float,
     *,
-    n_poles: int = 2,
-    n_zeros: int = 1,
-    integrator: bool = True,
+    n_poles: int | None = None,
+    n_zeros: int | None = None,
+    integrator: bool | None = None,
+    plant: Any = None,
 ) -> Controller:
     """A seed controller: gain, optional integrator, real zeros spread over the design band and
-    real poles above it.
+    real poles above it, chosen from the plant when it is given.
 
     Parameters
     ----------
     omega_min, omega_max : float
         Design frequency band (rad/s).
-    n_poles, n_zeros : int
-        Numbers of real poles (besides the integrator) and real zeros.
-    integrator : bool
-        Include ``1/s``.
+    n_poles, n_zeros : int, optional
+        Numbers of real poles (besides the integrator) and real zeros. Default from the plant:
+        one lead zero per order of the plant's relative degree beyond one (at least one, at
+        most two), one more for an integrator; as many poles as zeros plus one (a strictly
+        proper loop rolls off beyond the last bound), plus one when the plant has a lightly
+        damped pole (damping < 0.1: gain stabilisation of the mode). Without a plant: 2 and 1.
+    integrator : bool, optional
+        Include ``1/s``. Default: only when the plant has no pole at the origin (a type-1
+        plant already rejects constant disturbances); True without a plant.
+    plant : control.LTI or callable, optional
+        The nominal plant (or ``omega -> P0(j omega)``): its type and relative degree are read
+        from its poles (python-control systems) or from the slope of ``|P0|`` three decades
+        outside the design band (callables).
 
     Returns
     -------
     Controller
+
+    Examples
+    --------
+    >>> import control
+    >>> from trilayer.runtime import qft
+    >>> P = control.tf([1.0], [1.0, 1.0, 0.0])  # type 1, relative degree 2
+    >>> [type(e).__name__ for e in qft.default_structure(0.1, 10.0, plant=P).elements]
+    ['Gain', 'RealZero', 'RealPole', 'RealPole']
     """
     lo = check_real("omega_min", omega_min, positive=True)
     hi = check_real("omega_max", omega_max, positive=True)
     if hi <= lo:
         raise ValueError(f"omega_max must exceed omega_min, got {omega_min!r}, {omega_max!r}")
+    kind, rel, light = _plant_shape(plant, lo, hi) if plant is not None else (0, 1, False)
+    if integrator is None:
+        integrator = kind == 0
+    if n_zeros is None:
+        n_zeros = min(max(rel - 1, 1), 2) + (1 if integrator and plant is not None else 0)
+    if n_poles is None:
+        n_poles = (n_zeros + 1 + (1 if light else 0)) if plant is not None else 2
     for name, v in (("n_poles", n_poles), ("n_zeros", n_zeros)):
         if not isinstance(v, (int, np.integer)) or v < 0:
             raise ValueError(f"{name} must be an integer >= 0, got {v!r}")
@@ -387,6 +423,25 @@ def default_structure(
     els += [RealZero(float(w)) for w in np.geomspace(lo, hi, n_zeros + 2)[1:-1]] if n_zeros else []
     els += [RealPole(float(w)) for w in np.geomspace(hi, 10 * hi, n_poles)] if n_poles else []
     return Controller(tuple(els))
+
+
+def _plant_shape(plant: Any, lo: float, hi: float) -> tuple[int, int, bool]:
+    """(type, relative degree, has a lightly damped pole) of a nominal plant."""
+    if isinstance(plant, control.LTI):
+        z, p, _ = zeros_poles_gain(plant, "plant", proper=False)
+        scale = max(1.0, float(np.abs(p).max())) if p.size else 1.0
+        at0 = np.abs(p) <= 1e-10 * scale
+        kind = int(at0.sum()) - int(np.sum(np.abs(z) <= 1e-10 * scale))
+        wn = np.abs(p[~at0])
+        light = bool(np.any((wn > 0) & (np.abs(p[~at0].real) < 0.1 * wn)))
+        return max(kind, 0), int(p.size - z.size), light
+    if not callable(plant):
+        raise TypeError(f"plant: expected a python-control system or a callable omega -> P0(j omega), "
+                        f"got {type(plant).__name__}")
+    w = np.array([lo * 1e-4, lo * 1e-3, hi * 1e3, hi * 1e4])
+    mag = np.abs(nominal_response(plant, w))
+    slope = np.log10(mag[[1, 3]] / mag[[0, 2]])  # decades of |P| per decade of omega
+    return max(int(round(-slope[0])), 0), max(int(round(-slope[1])), 0), False
 
 
 def feedback_cost(controller: Controller, omega_last: float) -> float:
@@ -429,7 +484,8 @@ def _closed_loop_poles(ctrl: tuple[np.ndarray, ...], plant: tuple[np.ndarray, ..
 class _Problem:
     """Bounds, nominal plant and the fixed parts of a design, with fast loop evaluation."""
 
-    def __init__(self, table: _BoundTable, plant: Any, margin_db: float, cost_from: float):
+    def __init__(self, table: _BoundTable, plant: Any, margin_db: float, cost_from: float,
+                 p_rhp: int = 0, p_origin: int = 0):
         self.table = table
         self.omega_last = cost_from  # the cost of feedback is measured from here on
         self.plant = plant
@@ -444,6 +500,41 @@ class _Problem:
 
         self.w_cost = _cost_grid(cost_from)
         self.w_eval = np.concatenate([table.omega, self.w_cost])
+        # the barrier's Nyquist count: open-loop poles of the plant in the right half-plane and
+        # at the origin (rational plants: from the realisation; callable plants: as given)
+        if rational:
+            poles = np.linalg.eigvals(self.plant_ss[0]) if self.plant_ss[0].size else np.zeros(0, complex)
+            scale = max(1.0, float(np.abs(poles).max())) if poles.size else 1.0
+            at0 = np.abs(poles) <= 1e-10 * scale
+            self.p_origin = int(at0.sum())
+            self.p_rhp = int(np.sum((poles.real > 0) & ~at0))
+            zeros = np.atleast_1d(control.zeros(plant)) if poles.size else np.zeros(0, complex)
+        else:
+            poles = zeros = None
+            self.p_rhp, self.p_origin = int(p_rhp), int(p_origin)
+        self.w_nyq = nyquist_grid(table.omega, poles, zeros)
+        self.p0_nyq = nominal_response(plant, self.w_nyq)
+
+    def merit_for(self, ctrl: Controller, fixed: Sequence[int]) -> LoopMerit:
+        """The vectorised merit of the free parameters of ``ctrl``."""
+        param = ParametricController(ctrl, fixed, (float(self.table.omega.min()), float(self.omega_last)))
+        w_min = float(self.table.omega.min())
+
+        def exact_unstable(x: np.ndarray) -> float:
+            c = param.build(x)
+            if self.plant_ss is not None:
+                alpha = self.spectral_abscissa(c)
+                return 0.0 if alpha < -1e-9 * w_min else max(alpha / w_min, 1e-3)
+            try:
+                rep = closed_loop_stability(self.plant, c, plant_unstable_poles=self.p_rhp,
+                                            plant_origin_poles=self.p_origin)
+            except ValueError:  # marginal: the Nyquist plot passes through -1
+                return 1e-3
+            return float(rep.unstable[0])
+
+        return LoopMerit(param, self.table.margins, lambda loop: self.table.margins(loop, smooth=True), self.p0, self.table.omega, self.w_cost, self.omega_last,
+                         self.w_nyq, self.p0_nyq, self.p_rhp + rhp_poles_of(ctrl),
+                         self.p_origin + origin_poles_of(ctrl), self.margin_db, exact_unstable)
 
     def margins(self, ctrl: Controller) -> np.ndarray:
         return self.table.margins(self.p0 * ctrl.at_omega(self.table.omega))
@@ -459,10 +550,13 @@ class _Problem:
                 _cost_from_values(g[n:], self.w_cost, self.omega_last))
 
     def stable_gains(self, ctrl: Controller, factors: np.ndarray) -> np.ndarray:
-        """Nominal stability of ``factor * ctrl`` for many factors at once (batched eigvals);
-        all True for callable plants (checked later by the Nyquist criterion)."""
+        """Nominal stability of ``factor * ctrl`` for many factors at once: batched eigenvalues
+        for rational plants, the Nyquist count on the barrier grid for callable plants."""
         if self.plant_ss is None:
-            return np.ones(factors.shape, bool)
+            base = self.p0_nyq * ctrl.at_omega(self.w_nyq)
+            n_cw, resolved = winding_count(1.0 + factors[:, None] * base[None, :],
+                                           self.p_origin + origin_poles_of(ctrl))
+            return resolved & (n_cw + self.p_rhp + rhp_poles_of(ctrl) == 0)
         a, b, c, d = series(well_scaled_realisation(ctrl), self.plant_ss)
         den = 1.0 + factors[:, None, None] * d[0, 0]
         acl = a[None] - factors[:, None, None] * (b @ c)[None] / den
@@ -688,47 +782,29 @@ def _lp_first_cut(prob: _Problem, ctrl: Controller, iterations: int, half_deg: f
 
 def _refine(prob: _Problem, ctrl: Controller, fixed: Sequence[int], maxiter: int,
             history: list, stage: str) -> Controller:
-    """Nelder-Mead over the free parameters (log coordinates) with an exact penalty on the
-    bound margins and a barrier on nominal instability (rational plants)."""
-    free = [i for i in range(len(ctrl.elements)) if i not in set(fixed)]
-    sizes = [ctrl.elements[i].to_params().size for i in free]
-    x0 = np.concatenate([ctrl.elements[i].to_params() for i in free] + [np.zeros(0)])
-    if x0.size == 0:
+    """Local refinement of the free parameters (log coordinates) on the vectorised merit
+    (:class:`~trilayer.runtime.qft.merit.LoopMerit`: exact penalty on the bound margins, cost
+    of feedback, Nyquist-count barrier on nominal instability for every plant kind): a
+    quasi-Newton descent (L-BFGS-B inside the search box, forward-difference gradients as one
+    batch of candidates), then a Nelder-Mead polish (the margins are only piecewise smooth)."""
+    merit = prob.merit_for(ctrl, fixed)
+    param = merit.param
+    if param.n == 0:
         return ctrl
-    w = prob.table.omega
-    lim_lo, lim_hi = math.log(w.min() * 1e-4), math.log(w.max() * 1e4)
-
-    def build(x: np.ndarray) -> Controller:
-        els = list(ctrl.elements)
-        pos = 0
-        for i, n in zip(free, sizes):
-            els[i] = ctrl.elements[i].from_params(x[pos: pos + n])
-            pos += n
-        return Controller(tuple(els))
-
-    omega_params = np.concatenate(
-        [np.zeros(0, bool)] + [_log_frequency_mask(ctrl.elements[i], n) for i, n in zip(free, sizes)]
-    )
-
-    def objective(x: np.ndarray) -> float:
-        xo = x[omega_params]
-        out = np.sum(np.maximum(0.0, xo - lim_hi) + np.maximum(0.0, lim_lo - xo)) * 100
-        if out > 0:
-            return 1e6 + out
-        c = build(x)
-        val = _merit(prob, c)
-        alpha = prob.spectral_abscissa(c)
-        if alpha is not None and alpha >= -1e-9 * w.min():
-            # graded barrier: unstable designs are worse than any stable one, and less unstable
-            # ones are better, so the simplex can walk back into the stable region
-            val += 100.0 + 10.0 * min(alpha / w.min(), 100.0)
-        return float(val)
-
-    best, f_best = x0, objective(x0)
-    for _ in range(3):  # restarts from the best point reset the simplex size
+    x0 = param.x0
+    best, f_best = x0, merit(x0)
+    budget = max(maxiter, 1)
+    x_sqp = sqp_refine(merit, best, max(10, budget // (4 * (param.n + 1))))
+    f_sqp = merit(x_sqp)
+    if f_sqp < f_best:
+        best, f_best = x_sqp, f_sqp
+    for _ in range(2):  # a Nelder-Mead restart from the best point resets the simplex size
+        left = budget - merit.calls
+        if left < 2 * param.n + 2:
+            break
         res = scipy.optimize.minimize(
-            objective, best, method="Nelder-Mead",
-            options={"maxiter": maxiter, "maxfev": maxiter, "xatol": 1e-4, "fatol": 1e-6,
+            merit, best, method="Nelder-Mead",
+            options={"maxiter": left, "maxfev": left, "xatol": 1e-4, "fatol": 1e-6,
                      "adaptive": True, "initial_simplex": _simplex(best, 0.3)},
         )
         gain = f_best - res.fun
@@ -736,26 +812,10 @@ def _refine(prob: _Problem, ctrl: Controller, fixed: Sequence[int], maxiter: int
             best, f_best = res.x, float(res.fun)
         if gain < 1e-4:  # a restart that no longer improves ends the refinement
             break
-    out = build(best)
+    out = param.build(best)
     sc = _score(prob, out)
     history.append((stage, float(10 ** sc[1]), float(sc[0] + prob.margin_db)))
     return out
-
-
-def _log_frequency_mask(element: Element, n: int) -> np.ndarray:
-    """Which refinement parameters of ``element`` are log-frequencies (the others are a log
-    gain or zeta logits)."""
-    if n == 0:
-        return np.zeros(0, bool)
-    if isinstance(element, Gain):
-        return np.array([False])
-    if isinstance(element, (ComplexZero, ComplexPole)):
-        return np.array([True, False])
-    if isinstance(element, SecondOrder):
-        return np.array([True, False, True, False])
-    if isinstance(element, Notch):
-        return np.array([True, False, False])
-    return np.ones(n, bool)
 
 
 def _simplex(x: np.ndarray, step: float) -> np.ndarray:
@@ -894,10 +954,10 @@ def shape_loop(
     if isinstance(plant, control.LTI) and not control.isctime(plant, strict=False):
         raise ValueError(f"plant must be a continuous-time system (dt = 0), got dt = {plant.dt!r}: "
                          "the bounds and the stability check are in s = j omega")
-    prob = _Problem(table, plant, margin_db, float(base.omega[-1]))
+    prob = _Problem(table, plant, margin_db, float(base.omega[-1]), plant_unstable_poles, plant_origin_poles)
     if structure is None:
         w_lo = float(table.omega.min())
-        structure = default_structure(w_lo, max(float(table.omega.max()), 10.0 * w_lo))
+        structure = default_structure(w_lo, max(float(table.omega.max()), 10.0 * w_lo), plant=plant)
     if not isinstance(structure, Controller):
         raise TypeError(f"structure must be a Controller, got {structure!r}")
     if any(not -len(structure.elements) <= i < len(structure.elements) for i in fixed):
@@ -926,7 +986,7 @@ def shape_loop(
         rows = np.union1d(rows, np.searchsorted(dw, w_hi).clip(0, dw.size - 1))
         rows = rows[~np.isin(dw[rows], prob.table.omega)]
         table = _merge_tables(prob.table, _rows_at(dense_table[0], dw[rows], rows, "dense"))
-        prob = _Problem(table, plant, margin_db, float(base.omega[-1]))
+        prob = _Problem(table, plant, margin_db, float(base.omega[-1]), plant_unstable_poles, plant_origin_poles)
         best_s = _score_stable(prob, best, floor)  # rescored on the larger table
         history.append((f"dense[{round_}]", float(10 ** best_s[1]), float(best_s[0] + margin_db)))
     return _result(prob, best, history, active_db, plant_unstable_poles, plant_origin_poles,
