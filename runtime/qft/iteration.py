@@ -76,6 +76,8 @@ def iterate_loop_shaping(
     later_starts: int = 2,
     margin_db: float = 0.05,
     max_new: int = 12,
+    plant_unstable_poles: int = 0,
+    plant_origin_poles: int = 0,
     progress: Callable[[str], None] | None = None,
 ) -> ShapingRounds:
     """Shape the loop, check the family densely, add the failing frequencies, reshape.
@@ -120,6 +122,9 @@ def iterate_loop_shaping(
         Margin (dB) the loop shaping keeps inside every bound.
     max_new : int
         Most failing frequencies added per round.
+    plant_unstable_poles, plant_origin_poles : int
+        For a callable ``nominal``: its open right half-plane poles and poles at the origin
+        (``shape_loop``'s Nyquist count).
     progress : callable(str), optional
         Receives one line per round.
 
@@ -149,7 +154,8 @@ def iterate_loop_shaping(
     for round_ in range(max_rounds):
         res = shape_loop(_combined(bset), nominal, ctrl, fixed=fixed, use_lp=use_lp and round_ == 0,
                          n_starts=n_starts if round_ == 0 else later_starts, margin_db=margin_db,
-                         specs=tuple(s for s in specs if getattr(s, "kind", "tracking") != "tracking"))
+                         specs=tuple(s for s in specs if getattr(s, "kind", "tracking") != "tracking"),
+                         plant_unstable_poles=plant_unstable_poles, plant_origin_poles=plant_origin_poles)
         ctrl = res.controller
         checks = check_frequency_specs(family, ctrl, specs)
         failing = [c for c in checks if not c.family_passed]
