@@ -28,6 +28,9 @@ STATED_TOLERANCE = {
     "element_matrices": 1e-12,    # same closed forms, two evaluators
     "derive_wall_time": 0.0,      # regenerated files identical to generated/
     "fem_eigen": 1e-8,            # natural frequencies, batched vs scipy.linalg.eigh
+    # QFT gallery designs: no spec exceeded on the brute-force check, no unstable member
+    **{f"gallery_{n}": 0.0 for n in ("horowitz_sidi", "toolbox_ex1", "flexible", "unstable",
+                                     "nonminimum_phase", "delay", "interval")},
 }
 CASE_KEYS = {"name", "unit", "work", "agreement", "best_agreement", "tolerance", "package", "best",
              "naive", "floor", "vs_best", "vs_naive", "budget_s"}
@@ -71,9 +74,11 @@ def test_json_has_exactly_the_schema(quick_run):
             assert record[ratio] == pytest.approx(record[path]["cpu_s"] / record["package"]["cpu_s"])
     by_name = {r["name"]: r for r in document["cases"]}
     # every case but the derive budget has the best plain code and the naive peer beside it
+    # (budget cases: the derive wall time and the QFT gallery designs, which have no peer)
     for name, record in by_name.items():
-        assert (record["best"] is None) == (name == "derive_wall_time"), name
-        assert (record["budget_s"] is None) != (name == "derive_wall_time"), name
+        budget_case = name == "derive_wall_time" or name.startswith("gallery_")
+        assert (record["best"] is None) == budget_case, name
+        assert (record["budget_s"] is None) != budget_case, name
     blas = document["machine"]["blas"]
     assert isinstance(blas, list) and all("internal_api" in b for b in blas)
 

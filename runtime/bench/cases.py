@@ -12,6 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy
@@ -493,6 +494,38 @@ def _case_simulation_paper(quick: bool, repeats: int) -> CaseResult:
              "NaN).")
 
 
+# --------------------------------------------------------------------------------------------
+# cases: the QFT gallery, one design each (issue "QFT for any plant": < 10 CPU-s each)
+# --------------------------------------------------------------------------------------------
+
+#: CPU budget of one gallery design (templates, bounds, loop shaping rounds, family checks).
+GALLERY_BUDGET_S = 10.0
+
+
+def _gallery_case(name: str) -> Callable[[bool, int], CaseResult]:
+    def run(quick: bool, repeats: int) -> CaseResult:
+        from trilayer.runtime.qft import gallery
+
+        prob = gallery.problem(name)
+        timing, d = measure(lambda: gallery.design(prob), 1 if quick else repeats)
+        check = gallery.verify(prob, d.result.controller, n_random=200 if quick else 2000)
+        excess = max(max(check.worst.values()) - 1.0, 0.0) + check.unstable_members
+        if not d.result.feasible:
+            excess = max(excess, 1.0)  # an infeasible verdict counts as a failed case
+        return CaseResult(
+            name=f"gallery_{name}", work=1, unit="design", package=timing, best=None, naive=None,
+            floor=None, agreement=float(excess), tolerance=0.0,
+            metric="max(worst |f(L)|/W - 1, 0) over the brute-force dense check + unstable members "
+                   "(1 if shape_loop says infeasible)",
+            budget_s=GALLERY_BUDGET_S,
+            note=f"{prob.title}: qft.gallery.design (grid templates, bounds, iterate_loop_shaping with "
+                 f"default settings), checked by qft.gallery.verify on {check.n_members} members x "
+                 f"{check.n_omega} frequencies ({check.method}); controller order "
+                 f"{d.result.controller.poles.size}, high-frequency gain "
+                 f"{d.result.controller.high_frequency_gain:.3g}")
+    return run
+
+
 #: Every benchmark case, in the order they run.
 CASES: tuple[Case, ...] = (
     Case("family_response", "plant-family frequency response, 10^4 members x 500 frequencies",
@@ -508,4 +541,7 @@ CASES: tuple[Case, ...] = (
          "Example 1)", _case_simulation),
     Case("closed_loop_simulation_paper", "closed-loop step responses of 500 members of the "
          "paper's loop (Eq. 11 x tip mass, Eq. 40, Eq. 41)", _case_simulation_paper),
-)
+) + tuple(Case(f"gallery_{name}", f"QFT gallery design '{name}' end to end (< {GALLERY_BUDGET_S:g} CPU-s)",
+               _gallery_case(name))
+          for name in ("horowitz_sidi", "toolbox_ex1", "flexible", "unstable", "nonminimum_phase", "delay",
+                       "interval"))

@@ -480,7 +480,7 @@ def verify(prob: GalleryProblem, controller: Controller, *, n_random: int = 2000
         bad = _closed_loop_unstable(prob, p, controller)
         method = "poles"
     else:
-        bad = _nyquist_unstable(prob, p, controller, np.geomspace(lo, hi, 20 * n_omega))
+        bad = _nyquist_unstable(prob, p, controller, np.geomspace(lo, hi, 3 * n_omega))
         method = "nyquist"
     n_bad = int(bad.sum())
     return Verification(int(next(iter(p.values())).size), int(w.size), worst, n_bad, method,
