@@ -518,12 +518,29 @@ def test_five_line_case_feasible_means_the_nominal_peak_holds():
     assert _nominal_peak(p0, seed) > 1000
     res = shape_loop(bset, p0, seed, specs=[spec])
     assert res.feasible == (_nominal_peak(p0, res.controller) <= 1.2), res.message
+    # the result says where it was verified: the design frequencies, the dense tail to 1e6 times
+    # the last one, and the nominal |T| grid (thousands of frequencies)
+    v = res.verified_omega
+    assert np.all(np.isin(res.omega, v)) and v.max() >= 1e6 * 10.0 * (1 - 1e-9) and v.size > 1000
+    assert np.all(np.diff(v) > 0)
+    if res.feasible:
+        assert f"verified at {v.size} frequencies" in res.message
     if res.feasible:
         poles = control.feedback(control.zpk(res.controller.zeros, res.controller.poles,
                                              res.controller.gain) * p0, 1).poles()
         assert np.all(poles.real < 0)
     else:
         assert "infeasible" in res.message
+
+
+def test_five_line_case_with_the_default_structure_is_feasible_and_meets_the_peak():
+    """The same case from shape_loop's default (plant-aware) structure: a type-1 plant gets no
+    integrator, and the design is feasible with max |T0| <= 1.2 (brute force)."""
+    bset, p0, spec = _five_line_case()
+    res = shape_loop(bset, p0, specs=[spec])
+    assert not any(isinstance(e, Integrator) for e in res.controller.elements)
+    assert res.feasible, res.message
+    assert _nominal_peak(p0, res.controller) <= 1.2
 
 
 def test_five_line_case_without_specs_checks_the_high_frequency_bound():

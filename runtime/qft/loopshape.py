@@ -19,10 +19,16 @@ It runs
    the merit function ``log10(cost) + 10 sum(v) + sum(v**2)`` (``v`` the margin shortfalls in
    dB) and keeps the nominal loop stable; otherwise the sector is halved (a trust region).
    Right half-plane zeros of the LP numerator are reflected into the left half-plane;
-2. a *local refinement* (Nelder-Mead from the LP result, the seed and deterministic
-   perturbations) over the gain, poles and zeros of the controller in log coordinates (zeta as
-   a logit), minimising the same merit function, with a graded barrier on nominal instability
-   for rational plants (spectral abscissa of the closed-loop matrix);
+2. a *local refinement* (from the LP result, the seed and deterministic perturbations) over
+   the gain, poles and zeros of the controller in log coordinates (zeta as a logit), inside a
+   search box (corner frequencies within a factor 100 of the design band, damping ratios in
+   [0.005, 0.995], the gain within e^25 of its start: no degenerate controllers), on the
+   vectorised merit of :mod:`~trilayer.runtime.qft.merit` (many candidates per numpy call):
+   an SQP with batched finite-difference Jacobians from starts that meet their bounds, then a
+   Nelder-Mead polish of the same merit function. The stability barrier works for every plant
+   kind: the Nyquist count of the nominal loop on a fixed dense grid, graded by the spectral
+   abscissa (rational plants) or the adaptive Nyquist count (callable plants) where the
+   count says unstable or cannot resolve the curve;
 3. an exact *verification* with ``Bound.allows`` at every design frequency, the last
    (high-frequency) bound on a dense grid above the last design frequency (failures there are
    added to the design frequencies and the loop is reshaped, ``dense_rounds``), the given
@@ -345,6 +351,10 @@ class LoopShapeResult:
         ``(stage, cost, worst margin dB)`` after each stage.
     message : str
         Human-readable summary.
+    verified_omega : numpy.ndarray
+        Every frequency (rad/s) at which the verdict checked the nominal loop: the design
+        frequencies (``Bound.allows``), the dense high-frequency tail (the last bound) and the
+        dense grids of the nominal ``specs`` check, sorted and distinct.
     """
 
     controller: Controller
@@ -357,6 +367,7 @@ class LoopShapeResult:
     cost: float
     history: tuple
     message: str
+    verified_omega: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
 
 def default_structure(
@@ -784,9 +795,10 @@ def _refine(prob: _Problem, ctrl: Controller, fixed: Sequence[int], maxiter: int
             history: list, stage: str) -> Controller:
     """Local refinement of the free parameters (log coordinates) on the vectorised merit
     (:class:`~trilayer.runtime.qft.merit.LoopMerit`: exact penalty on the bound margins, cost
-    of feedback, Nyquist-count barrier on nominal instability for every plant kind): a
-    quasi-Newton descent (L-BFGS-B inside the search box, forward-difference gradients as one
-    batch of candidates), then a Nelder-Mead polish (the margins are only piecewise smooth)."""
+    of feedback, Nyquist-count barrier on nominal instability for every plant kind): from a
+    start that meets its bounds an SQP (SLSQP inside the search box, value and Jacobians from
+    one batch of ``n + 1`` candidates), then a Nelder-Mead polish on the exact merit (the
+    conservative margins are only piecewise smooth)."""
     merit = prob.merit_for(ctrl, fixed)
     param = merit.param
     if param.n == 0:
@@ -794,7 +806,13 @@ def _refine(prob: _Problem, ctrl: Controller, fixed: Sequence[int], maxiter: int
     x0 = param.x0
     best, f_best = x0, merit(x0)
     budget = max(maxiter, 1)
-    x_sqp = sqp_refine(merit, best, max(10, budget // (4 * (param.n + 1))))
+    # the SQP (a local method on the continuous margins) from a start that meets its bounds;
+    # from a violating start its linearised constraints are inconsistent and the
+    # derivative-free polish alone walks into the bounds
+    g0 = param.response(x0[None, :])[:, :prob.table.omega.size]
+    x_sqp = best
+    if np.all(merit.smooth_margins(prob.p0 * g0) >= prob.margin_db):
+        x_sqp = sqp_refine(merit, best, max(10, budget // (4 * (param.n + 1))))
     f_sqp = merit(x_sqp)
     if f_sqp < f_best:
         best, f_best = x_sqp, f_sqp
@@ -1090,7 +1108,9 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
     stable = _stable(prob, ctrl, p_rhp, p_origin)
     damped = _stable(prob, ctrl, p_rhp, p_origin, min_damping) if stable else False
     dense_fail = dense[0].omega[_dense_failures(prob, dense, ctrl)]
-    nominal_fail = [c for c in _nominal_checks(prob.plant, ctrl, specs) if not c.family_passed] if stable else []
+    nominal = _nominal_checks(prob.plant, ctrl, specs) if stable else ()
+    nominal_fail = [c for c in nominal if not c.family_passed]
+    verified = np.unique(np.concatenate([table.omega, dense[0].omega] + [np.ravel(c.omega) for c in nominal]))
     empty = np.array([not np.any(table.lo[f] <= table.hi[f]) for f in range(table.omega.size)])
     # per specification: which of the intersected bounds limits (or blocks) at each frequency
     active, blocking = [], []
@@ -1114,7 +1134,8 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
     feasible = bool(np.all(allowed) and stable and damped and dense_fail.size == 0 and not nominal_fail)
     if feasible:
         msg = (f"feasible: all {table.omega.size} design frequencies and {dense[0].omega.size} dense "
-               f"frequencies satisfied, nominal loop stable, cost of feedback {prob.cost(ctrl):.4g} "
+               f"frequencies satisfied, nominal loop stable, verified at {verified.size} frequencies from "
+               f"{verified.min():.3g} to {verified.max():.3g} rad/s, cost of feedback {prob.cost(ctrl):.4g} "
                f"(high-frequency gain {ctrl.high_frequency_gain:.4g})")
     else:
         parts = []
@@ -1140,5 +1161,5 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
     return LoopShapeResult(
         controller=ctrl, feasible=feasible, stable=stable, omega=table.omega.copy(),
         margins_db=margins, active=active, blocking=blocking, cost=prob.cost(ctrl),
-        history=tuple(history), message=msg,
+        history=tuple(history), message=msg, verified_omega=verified,
     )

@@ -293,6 +293,46 @@ class LoopMerit:
         return (np.nan_to_num(np.log10(np.clip(cost, 1e-300, 1e300)), nan=300.0),
                 np.nan_to_num(m, nan=-120.0), np.nan_to_num(dist, nan=-300.0))
 
+    def smooth(self, x: np.ndarray, tau: float = 0.1) -> np.ndarray:
+        """A smooth version of the merit for quasi-Newton steps: continuous margins and a
+        softplus penalty ``10 tau log(1 + exp(v / tau)) + max(v, 0)**2`` (``tau`` dB), the
+        barrier as a jump of ``UNSTABLE_PENALTY``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            ``(batch, n)``.
+        tau : float
+            Smoothing width (dB).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(batch,)``.
+        """
+        c, m, d = self.parts(x)
+        v = self.margin_db - m
+        pen = 10.0 * tau * np.logaddexp(0.0, v / tau) + np.maximum(v, 0.0) ** 2
+        return c + pen.sum(axis=1) + np.where(d <= -29.0, UNSTABLE_PENALTY, 0.0)
+
+    def smooth_value_and_gradient(self, x: np.ndarray, step: float = 1e-6) -> tuple[float, np.ndarray]:
+        """:meth:`smooth` and its forward-difference gradient (one batch of ``n + 1``).
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            ``(n,)``.
+        step : float
+            Difference step.
+
+        Returns
+        -------
+        value : float
+        gradient : numpy.ndarray
+        """
+        v = self.smooth(np.vstack([x, x[None, :] + step * np.eye(x.size)]))
+        return float(v[0]), (v[1:] - v[0]) / step
+
     def value_and_gradient(self, x: np.ndarray, step: float = 1e-6) -> tuple[float, np.ndarray]:
         """Merit and its forward-difference gradient, one batch of ``n + 1`` candidates.
 
@@ -315,9 +355,10 @@ class LoopMerit:
 
 
 def nyquist_grid(omega: np.ndarray, plant_poles: np.ndarray | None, plant_zeros: np.ndarray | None,
-                 per_decade: int = 40) -> np.ndarray:
-    """The barrier's fixed grid: log-spaced from ``omega_min / 1e4`` (and two decades below every
-    plant corner) to ``omega_max * 1e4`` (two above), plus 25 points across each lightly damped
+                 per_decade: int = 30) -> np.ndarray:
+    """The barrier's fixed grid: log-spaced from a decade below the search box of the corner
+    frequencies, ``omega_min / (10 FREQUENCY_SPAN)`` (and two decades below every plant corner),
+    to a decade above it (two above every plant corner), plus 25 points across each lightly damped
     plant pole or zero (``|omega - omega_n| <= 6 zeta omega_n``).
 
     Parameters
@@ -337,8 +378,8 @@ def nyquist_grid(omega: np.ndarray, plant_poles: np.ndarray | None, plant_zeros:
     roots = np.concatenate([r for r in (plant_poles, plant_zeros) if r is not None] + [np.zeros(0, complex)])
     mod = np.abs(roots)
     mod = mod[mod > 0]
-    lo = min(float(omega.min()) / 1e4, float(mod.min()) / 100 if mod.size else np.inf)
-    hi = max(float(omega.max()) * 1e4, float(mod.max()) * 100 if mod.size else 0.0)
+    lo = min(float(omega.min()) / (10 * FREQUENCY_SPAN), float(mod.min()) / 100 if mod.size else np.inf)
+    hi = max(float(omega.max()) * (10 * FREQUENCY_SPAN), float(mod.max()) * 100 if mod.size else 0.0)
     n = int(math.ceil(per_decade * math.log10(hi / lo))) + 1
     parts = [np.geomspace(lo, hi, n), omega]
     for r in roots:
@@ -381,7 +422,8 @@ def rhp_poles_of(controller: Controller) -> int:
 
 
 
-def sqp_refine(merit: LoopMerit, x0: np.ndarray, maxiter: int, step: float = 1e-6) -> np.ndarray:
+def sqp_refine(merit: LoopMerit, x0: np.ndarray, maxiter: int, step: float = 1e-6,
+               active_db: float = math.inf, trust: float = 1.5) -> np.ndarray:
     """Minimise the log cost of feedback subject to every (continuous) bound margin >= the
     safety margin and the Nyquist plot's distance to -1 above half its start value (at most
     0.1): SLSQP inside the search box, each iterate's value and Jacobians from one batch of
@@ -396,6 +438,10 @@ def sqp_refine(merit: LoopMerit, x0: np.ndarray, maxiter: int, step: float = 1e-
         SLSQP iterations.
     step : float
         Difference step.
+    active_db : float
+        Only bounds whose margin at ``x0`` is below ``margin_db + active_db`` are constraints.
+    trust : float
+        Half-width of the box around ``x0`` (log parameters) the step stays in.
 
     Returns
     -------
@@ -414,19 +460,25 @@ def sqp_refine(merit: LoopMerit, x0: np.ndarray, maxiter: int, step: float = 1e-
             memo[key] = (c, m, d)
         return memo[key]
 
-    d0 = float(at(x0)[2][0])
-    floor = min(d0 + math.log10(0.5), -1.0)
+    _, m0, d0 = at(x0)
+    floor = min(float(d0[0]) + math.log10(0.5), -1.0)
+    # the QP carries only the bounds within active_db of the safety margin at the start (the
+    # others are far inside their allowed region; the caller's merit still sees every bound)
+    rows = np.flatnonzero(m0[0] < merit.margin_db + active_db)
 
     def con(x: np.ndarray) -> np.ndarray:
         _, m, d = at(x)
-        return np.concatenate([m[0] - merit.margin_db, [d[0] - floor]])
+        return np.concatenate([m[0, rows] - merit.margin_db, [d[0] - floor]])
 
     def con_jac(x: np.ndarray) -> np.ndarray:
         _, m, d = at(x)
-        return np.vstack([((m[1:] - m[0]) / step).T, ((d[1:] - d[0]) / step)[None, :]])
+        return np.vstack([((m[1:, rows] - m[0, rows]) / step).T, ((d[1:] - d[0]) / step)[None, :]])
 
-    box = [(None if not np.isfinite(lo) else lo, None if not np.isfinite(hi) else hi)
-           for lo, hi in zip(merit.param.lower, merit.param.upper)]
+    # a trust box around the start (SLSQP from an infeasible start otherwise takes steps that
+    # leave every bound behind)
+    lo_b = np.maximum(merit.param.lower, x0 - trust)
+    hi_b = np.minimum(merit.param.upper, x0 + trust)
+    box = list(zip(lo_b, hi_b))
     res = scipy.optimize.minimize(lambda x: float(at(x)[0][0]), x0, method="SLSQP",
                                   jac=lambda x: (at(x)[0][1:] - at(x)[0][0]) / step, bounds=box,
                                   constraints=[{"type": "ineq", "fun": con, "jac": con_jac}],
