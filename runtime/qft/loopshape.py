@@ -24,7 +24,7 @@ It runs
    search box (corner frequencies within a factor 100 of the design band, damping ratios in
    [0.005, 0.995], the gain within e^25 of its start: no degenerate controllers), on the
    vectorised merit of :mod:`~trilayer.runtime.qft.merit` (many candidates per numpy call):
-   an SQP with batched finite-difference Jacobians from starts that meet their bounds, then a
+   an SQP with batched finite-difference Jacobians (kept where it lowers the merit), then a
    Nelder-Mead polish of the same merit function. The stability barrier works for every plant
    kind: the Nyquist count of the nominal loop on a fixed dense grid, graded by the spectral
    abscissa (rational plants) or the adaptive Nyquist count (callable plants) where the
@@ -63,6 +63,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -579,8 +580,12 @@ class _Problem:
         if self.plant_ss is None:
             return None
         try:
-            p = _closed_loop_poles(well_scaled_realisation(ctrl), self.plant_ss)
+            with warnings.catch_warnings():  # an extreme candidate's realisation may overflow
+                warnings.simplefilter("ignore", RuntimeWarning)
+                p = _closed_loop_poles(well_scaled_realisation(ctrl), self.plant_ss)
         except (ValueError, np.linalg.LinAlgError):
+            return math.inf
+        if not np.all(np.isfinite(p)):
             return math.inf
         return float(np.max(p.real)) if p.size else -math.inf
 
@@ -806,13 +811,7 @@ def _refine(prob: _Problem, ctrl: Controller, fixed: Sequence[int], maxiter: int
     x0 = param.x0
     best, f_best = x0, merit(x0)
     budget = max(maxiter, 1)
-    # the SQP (a local method on the continuous margins) from a start that meets its bounds;
-    # from a violating start its linearised constraints are inconsistent and the
-    # derivative-free polish alone walks into the bounds
-    g0 = param.response(x0[None, :])[:, :prob.table.omega.size]
-    x_sqp = best
-    if np.all(merit.smooth_margins(prob.p0 * g0) >= prob.margin_db):
-        x_sqp = sqp_refine(merit, best, max(10, budget // (4 * (param.n + 1))))
+    x_sqp = sqp_refine(merit, best, max(10, budget // (4 * (param.n + 1))))
     f_sqp = merit(x_sqp)
     if f_sqp < f_best:
         best, f_best = x_sqp, f_sqp

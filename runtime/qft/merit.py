@@ -423,7 +423,7 @@ def rhp_poles_of(controller: Controller) -> int:
 
 
 def sqp_refine(merit: LoopMerit, x0: np.ndarray, maxiter: int, step: float = 1e-6,
-               active_db: float = math.inf, trust: float = 1.5) -> np.ndarray:
+               active_db: float = math.inf, trust: float = math.inf) -> np.ndarray:
     """Minimise the log cost of feedback subject to every (continuous) bound margin >= the
     safety margin and the Nyquist plot's distance to -1 above half its start value (at most
     0.1): SLSQP inside the search box, each iterate's value and Jacobians from one batch of
