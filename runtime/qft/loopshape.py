@@ -144,6 +144,23 @@ class _BoundTable:
         m = np.where(np.isnan(mag_raw), -_CAP_DB, m)
         return np.clip(m, -_CAP_DB, _CAP_DB)
 
+    def exact_margins(self, loop: np.ndarray) -> np.ndarray:
+        """:meth:`margins` from each bound's own ``margin_db`` (exact at any phase for bounds
+        with a closed form, the grid rule otherwise): the sign agrees with ``Bound.allows``.
+        One call per frequency, vectorised over the leading axes."""
+        loop = np.asarray(loop, complex)
+        out = np.full(loop.shape, -_CAP_DB)
+        ok = np.isfinite(loop) & (loop != 0)
+        with np.errstate(divide="ignore"):
+            mag = np.where(ok, 20.0 * np.log10(np.where(ok, np.abs(loop), 1.0)), 0.0)
+        ph = np.degrees(np.angle(loop))
+        for f, b in enumerate(self.bounds):
+            if not hasattr(b, "margin_db"):  # a Bound-like object without it: the grid rule
+                out[..., f] = self.margins(loop)[..., f]
+                continue
+            out[..., f] = np.where(ok[..., f], b.margin_db(ph[..., f], mag[..., f]), -_CAP_DB)
+        return np.clip(np.nan_to_num(out, nan=-_CAP_DB, neginf=-_CAP_DB), -_CAP_DB, _CAP_DB)
+
     def _signed(self, f: np.ndarray, j: np.ndarray, mag: np.ndarray) -> np.ndarray:
         # empty (padding) intervals [+inf, -inf] give -inf, so no mask is needed
         lo, hi = self.lo[f, j], self.hi[f, j]  # (..., n_i)
@@ -307,7 +324,8 @@ def bound_margins(bounds: Sequence[Any], loop_values: Any) -> np.ndarray:
     numpy.ndarray
         Signed margin per frequency: > 0 allowed (distance to the nearest edge of the allowed
         interval, dB), < 0 forbidden (distance to the nearest allowed interval), clipped to
-        +-120 dB. Between grid phases the smaller of the neighbouring margins is used.
+        +-120 dB. From each bound's ``Bound.margin_db``: exact at any phase for bounds that
+        carry their closed form, so the sign agrees with ``Bound.allows``.
     """
     table = _bound_table(bounds)
     lv = complex_array("loop_values", loop_values)
@@ -317,7 +335,7 @@ def bound_margins(bounds: Sequence[Any], loop_values: Any) -> np.ndarray:
         raise ValueError(
             f"loop_values must end with the {table.omega.size} bound frequencies, got {lv.shape}"
         )
-    return table.margins(lv)
+    return table.exact_margins(lv)
 
 
 # --------------------------------------------------------------------------------------------
@@ -549,7 +567,8 @@ class _Problem:
                          self.p_origin + origin_poles_of(ctrl), self.margin_db, exact_unstable)
 
     def margins(self, ctrl: Controller) -> np.ndarray:
-        return self.table.margins(self.p0 * ctrl.at_omega(self.table.omega))
+        """Exact margins (each bound's ``margin_db``) of the nominal loop with ``ctrl``."""
+        return self.table.exact_margins(self.p0 * ctrl.at_omega(self.table.omega))
 
     def cost(self, ctrl: Controller) -> float:
         return feedback_cost(ctrl, self.omega_last)
@@ -1068,6 +1087,10 @@ def _dense_failures(prob: _Problem, dense: _BoundTable, ctrl: Controller) -> np.
     """Mask of the dense frequencies where the nominal loop violates both bounds."""
     w = dense[0].omega
     loop = nominal_response(prob.plant, w) * ctrl.at_omega(w)
+    last = dense[0].bounds[0]  # every row is the last design frequency's bound
+    if hasattr(last, "margin_db") and np.all(np.isfinite(loop)) and np.all(loop != 0):
+        m = last.margin_db(np.degrees(np.angle(loop)), 20.0 * np.log10(np.abs(loop)))
+        return ~(m >= 0.0)  # exact, as Bound.allows
     return np.maximum(dense[0].margins(loop), dense[1].margins(loop)) < 0.0
 
 
@@ -1102,7 +1125,7 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
             dense: tuple[_BoundTable, _BoundTable], specs: tuple = ()) -> LoopShapeResult:
     table = prob.table
     loop = prob.p0 * ctrl.at_omega(table.omega)
-    margins = table.margins(loop)
+    margins = table.exact_margins(loop)
     allowed = table.allowed(loop)
     stable = _stable(prob, ctrl, p_rhp, p_origin)
     damped = _stable(prob, ctrl, p_rhp, p_origin, min_damping) if stable else False
@@ -1122,7 +1145,7 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
             continue
         for b in comps:
             one = _bound_table([b.with_omega(float(w))] if hasattr(b, "with_omega") else [b])
-            m = float(one.margins(loop[f: f + 1])[0])
+            m = float(one.exact_margins(loop[f: f + 1])[0])
             ok = bool(one.allowed(loop[f: f + 1])[0])
             if not ok:
                 feasible_b = bool(np.any(one.lo <= one.hi))
