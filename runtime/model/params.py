@@ -54,7 +54,8 @@ A file is a flat table of the field names below with numbers (TOML integers or f
 units. Every field must be present, *unless* the file contains ``base = "paper"``: then the
 missing fields are taken from :func:`paper` (explicitly requested, never silent). Note that with
 ``base = "paper"`` a missing ``rho_a`` is the paper's identified value, not re-identified for
-changed stiffness or length. Unknown keys, wrong types, malformed TOML (also non-UTF-8 bytes or
+changed stiffness or length. A ``[hardware]`` table is
+ignored here (it is read by :func:`trilayer.runtime.model.hardware.load`). Unknown keys, wrong types, malformed TOML (also non-UTF-8 bytes or
 deep nesting) and values outside the usable ranges raise a single one-line
 ``ValueError``/``TypeError`` naming the file, the key, its value (truncated) and the usable
 range. Nothing in a file is ever executed.
@@ -468,6 +469,7 @@ def load(path: str | os.PathLike) -> Parameters:
         raise ValueError(f"{path}: malformed TOML: arrays or tables nested too deeply; expected "
                          "a flat table of numbers") from None
     base = data.pop("base", None)
+    data.pop("hardware", None)  # the drive electronics: trilayer.runtime.model.hardware.load
     if base is not None and base != "paper":
         raise ValueError(f"{path}: key 'base' must be the string \"paper\" if present, "
                          f"got {short_repr(base)}")

@@ -20,7 +20,7 @@ from trilayer.runtime.qft import (ComplexPole, ComplexZero, Controller, Gain, In
                                   RealZero, closed_loop_family, closed_loop_response, design_prefilter, prefilter_band,
                                   simulate_family)
 
-__all__ = ['Design', 'paper_design', 'design_bounds', 'automatic_design', 'DESIGN_OMEGA', 'NOTCH_ZETA', 'NOTCH_POLE_ZETA', 'PREFILTER_TOPS', 'ROLL_OFF']
+__all__ = ['Design', 'paper_design', 'design_bounds', 'automatic_design', 'DESIGN_OMEGA', 'NOTCH_ZETA', 'NOTCH_POLE_ZETA', 'PREFILTER_TOPS', 'ROLL_OFF', 'prefilter_for']
 
 # --------------------------------------------------------------------------------------------
 # designs
@@ -275,6 +275,24 @@ def _prefilter(prob: ControlProblem, G: Controller, members: _plant.PlantFamily)
     if best is None:
         raise ValueError("no prefilter candidate gives a finite step response (unstable loop?)")
     return best
+
+
+def prefilter_for(prob: ControlProblem, G: Controller, members: _plant.PlantFamily):
+    """The automatic design's prefilter for any controller ``G`` (see :func:`_prefilter`).
+
+    Parameters
+    ----------
+    prob : ControlProblem
+    G : Controller
+    members : PlantFamily
+        members the tolerance models are checked on.
+
+    Returns
+    -------
+    (Controller, PrefilterResult, (float, float))
+        ``F``, the prefilter design result and the band it was shaped on.
+    """
+    return _prefilter(prob, G, members)
 
 
 #: Tops of the prefilter's shaping band, as fractions of the notch frequency.

@@ -21,6 +21,8 @@ module              concept
 ``prefilter``       automatic prefilter design
 ``simulation``      batched time simulation and step metrics
 ``checks``          dense checks of a finished design (:func:`check_design`)
+``hardware_specs``  specs from hardware limits: noise effort, unmodelled dynamics
+``cancellation``    the rule against cancelling lightly damped plant poles
 ``plots``           Nichols charts and family plots
 ==================  =====================================================================
 
@@ -43,12 +45,15 @@ from .iteration import *  # noqa: F401,F403
 from .prefilter import *  # noqa: F401,F403
 from .simulation import *  # noqa: F401,F403
 from .checks import *  # noqa: F401,F403
+from .hardware_specs import *  # noqa: F401,F403
+from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
+from . import (cancellation, hardware_specs)  # noqa: E402
 from . import (checks, controller, elements, families, horowitz, interval, iteration, loopshape, plots, prefilter,
                realisation, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
 MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, stability,
-           loopshape, iteration, prefilter, simulation, checks, plots)
+           loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation, plots)
 
 __all__ = [name for module in MODULES for name in module.__all__]

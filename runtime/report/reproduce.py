@@ -44,7 +44,7 @@ from trilayer.runtime.model.params import Parameters
 from trilayer.runtime import atomic
 from trilayer.runtime.cli import DEFAULT_REPORT_FOLDER
 from trilayer.runtime.paper import errata
-from trilayer.runtime.report import control_sections, model_sections
+from trilayer.runtime.report import buildable_sections, control_sections, model_sections
 from trilayer.runtime.report.control_sections import ControlResults
 from trilayer.runtime.report.html import Report
 
@@ -174,9 +174,13 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
         For a bad parameter file or output folder, before any heavy work.
     """
     p = load_parameters(params_file)
+    try:
+        hardware = buildable_sections.load_hardware(params_file)
+    except (ValueError, TypeError) as error:  # already "path: [hardware] what is wrong"
+        raise ReproduceError(str(error)) from None
     path = _check_out(out)
     tick = _Progress(_N_STAGES) if progress is None else progress
-    report = build(p, quick=quick, progress=tick,
+    report = build(p, quick=quick, progress=tick, hardware=hardware,
                    params_source="the paper's Tables 1 and 3 (trilayer.runtime.model.params.paper)"
                    if params_file is None else f"the file {params_file}")
     tick(f"writing {path}")
@@ -193,11 +197,11 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
 # the report
 
 
-_N_STAGES = 6  # 3 control stages, Golubev + errata, model sections, writing
+_N_STAGES = 7  # 3 control stages, the buildable design, Golubev + errata, model sections, writing
 
 
 def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None] = print,
-          params_source: str = "") -> Report:
+          params_source: str = "", hardware: tuple[Any, str] | None = None) -> Report:
     """All sections of the report, computed with ``p`` (nothing is written).
 
     Parameters
@@ -210,6 +214,9 @@ def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None]
         called once per stage with a short description.
     params_source : str
         where ``p`` came from (stated in the report).
+    hardware : (Hardware, str), optional
+        the hardware limits and their source
+        (:func:`trilayer.runtime.report.buildable_sections.load_hardware`; default the defaults).
 
     Returns
     -------
@@ -217,6 +224,8 @@ def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None]
     """
     t0 = time.perf_counter()
     control = _control_results(p, quick, progress)
+    progress("control: the buildable design under the hardware limits, the cost-of-feedback frontier")
+    built = buildable_sections.compute(control, *(hardware or buildable_sections.load_hardware(None)))
     progress("admittance: Golubev interval model; the errata list, symbolic and numeric")
     golubev = identification.golubev(p)
     findings = errata.collect(p, golubev_result=golubev)
@@ -226,11 +235,13 @@ def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None]
                 "figure below is computed now; where the paper's printed value differs, the report "
                 "says so and why (see Errata).")
     control_sections.summary(report, control, findings)
+    buildable_sections.glance(report, control, built)
     progress("model: exact vs series, Table 2 and identification, Eq. (10), Eq. (11), FEM Tables 4 "
              "and 5, Figs. 4, 5, 9, 10, 12; rendering every figure")
     model_sections.admittance_section(report, p, golubev)
     model_sections.fem_section(report, p, golubev)
     control_sections.control_section(report, control)
+    buildable_sections.section(report, control, built)
     model_sections.errata_section(report, findings)
     _provenance_section(report, p, quick, params_source, time.perf_counter() - t0, control.notes)
     return report
