@@ -53,7 +53,7 @@ from trilayer.runtime.qft import ComplexPole, Controller, Gain, Integrator, Real
 __all__ = ["STRUCTURE", "SEARCH_OMEGA", "BAND_EDGES", "REJECTION_LEVELS", "hardware_specs",
            "family_poles", "candidate_grid", "controller_of", "Search", "search", "FrontierPoint",
            "Frontier", "frontier", "buildable_design", "BuildableCheck", "check_buildable",
-           "buildable_json", "frontier_json"]
+           "buildable_json", "frontier_json", "LONG_STEP_TIME", "CHECK_OMEGA"]
 
 #: The candidate structure ``G(s) = k (1 + z/s) / (1 + 2 zeta s/a + (s/a)^2)``: integral
 #: action for the input disturbance (``|P(0)|`` = 8.5 mm/V), the PI zero ``z`` that ends it,
@@ -116,16 +116,22 @@ def family_poles(fam: _plant.PlantFamily) -> np.ndarray:
     return np.concatenate([mech, np.asarray(fam.admittance_poles, dtype=complex)], axis=1)
 
 
-def candidate_grid() -> np.ndarray:
+def candidate_grid(step: int = 1) -> np.ndarray:
     """The candidates of the search, ``(n, 4)`` rows ``(k, z, a, zeta)``: ``k`` 0.02..50 V/mm
     (25 values), ``z`` 0.03..30 rad/s (10), ``a`` 2..60 rad/s (12), ``zeta`` 0.7, 1 (6000).
+
+    Parameters
+    ----------
+    step : int
+        keep every ``step``-th value of ``k``, ``z`` and ``a`` (a coarser grid, for tests).
 
     Returns
     -------
     numpy.ndarray
     """
-    grid = itertools.product(np.geomspace(0.02, 50.0, 25), np.geomspace(0.03, 30.0, 10),
-                             np.geomspace(2.0, 60.0, 12), (0.7, 1.0))
+    step = qft.check_count("step", step, 1)
+    grid = itertools.product(np.geomspace(0.02, 50.0, 25)[::step], np.geomspace(0.03, 30.0, 10)[::step],
+                             np.geomspace(2.0, 60.0, 12)[::step], (0.7, 1.0))
     return np.array(list(grid), dtype=float)
 
 
@@ -339,7 +345,7 @@ def frontier(prob: ControlProblem, hw: _hardware.Hardware, found: Search | None 
             na = None if i is None else float(found.noise_amplification[i])
             points.append(FrontierPoint((float(prob.disturbance_band[0]), float(hi)), float(level), na,
                                         None if i is None else float(found.hf_gain[i]), i is not None,
-                                        na is not None and na <= limit,
+                                        bool(na is not None and na <= limit),
                                         None if i is None else controller_of(found.rows[i])))
     return Frontier(tuple(points), float(limit), int(found.rows.shape[0]),
                     found.time_s + time.process_time() - t0)
@@ -417,16 +423,38 @@ class BuildableCheck:
         descriptions of the flagged pole-zero cancellations (dense sampling).
     hardware : Mapping[str, float]
         the limits used.
+    settling_time_s : float
+        worst 2 % settling time of the unit step on the vertex members over
+        :data:`LONG_STEP_TIME` (``inf`` if some member has not settled by its end): the
+        evaluation's 1.2 s horizon reports ``inf`` for any slower design.
     """
 
     checks: Mapping[str, Mapping[str, Any]]
     cancellations: tuple[str, ...]
     hardware: Mapping[str, float]
+    settling_time_s: float = float("inf")
 
     @property
     def passed(self) -> bool:
         """Every hardware check holds: the design is buildable."""
         return all(c["passed"] for c in self.checks.values())
+
+
+#: Grid of the unmodelled-dynamics checks of :func:`check_buildable`, rad/s: 400 points per
+#: decade (0.6 % spacing, a tenth of the -3 dB width of a mode with damping 0.03), on the
+#: members' modal responses (faster than the state-space evaluator with refinement).
+CHECK_OMEGA = np.geomspace(1e-3, 1e6, 3601)
+
+#: Time grid of the long step simulation of :func:`check_buildable`, s.
+LONG_STEP_TIME = np.linspace(0.0, 60.0, 6001)
+
+
+def _long_settling(prob: ControlProblem, design: Design) -> float:
+    fam = prob.family.subset(np.arange(prob.n_vertices))
+    loops = qft.closed_loop_family(fam, design.controller, design.prefilter)
+    res = qft.simulate_family(loops, LONG_STEP_TIME, reference=1.0)
+    m = qft.step_metrics(LONG_STEP_TIME, res.output, loops.dcgain()[0, 0], 1.0, prob.step_spec.settling_band)
+    return float(np.max(m.settling_time))
 
 
 def _fine_family(prob: ControlProblem, n_elements: int) -> _plant.PlantFamily:
@@ -478,18 +506,20 @@ def check_buildable(prob: ControlProblem, hw: _hardware.Hardware, design: Design
         put(f"peak_current_{signal}", hw.current_limit, cost[f"peak_current_{signal}"], "A")
     noise_v = cost["noise_amplification"] * hw.sensor_noise_rms * scale
     put("noise_voltage", hw.noise_voltage_fraction * hw.voltage_limit, noise_v, "V (RMS bound)")
-    dense = qft.check_frequency_specs(prob.family, G, [unmodelled])[0]
+    dense = qft.check_frequency_specs(prob.family.response, G, [unmodelled], omega=CHECK_OMEGA)[0]
     put("unmodelled_dynamics", 1.0, float(dense.worst_ratio.max()), "|T| / min(1.1, 1/|W|)")
     fine = _fine_family(prob, fine_elements)
     st = qft.closed_loop_stability(fine, G, design.prefilter)
     put(f"stability_{fine_elements}_elements", 0.0, float(st.max_real_part.max()), "1/s",
         passed=st.family_stable)
-    fine_check = qft.check_frequency_specs(fine, G, [unmodelled])[0]
+    fine_check = qft.check_frequency_specs(fine.response, G, [unmodelled], omega=CHECK_OMEGA)[0]
     put(f"unmodelled_dynamics_{fine_elements}_elements", 1.0, float(fine_check.worst_ratio.max()),
         "|T| / min(1.1, 1/|W|)")
     flagged = qft.lightly_damped_cancellations(family_poles(prob.family), G)
     put("lightly_damped_cancellations", 0, len(flagged), "count")
-    return BuildableCheck(out, tuple(c.describe() for c in flagged[:5]), hw.as_dict())
+    settle = (_long_settling(prob, design) if evaluation.check.stability.family_stable
+              else float("inf"))
+    return BuildableCheck(out, tuple(c.describe() for c in flagged[:5]), hw.as_dict(), settle)
 
 
 def _zpk(c: Controller) -> dict[str, Any]:
@@ -520,7 +550,8 @@ def buildable_json(design: Design, evaluation: Any, check: BuildableCheck) -> di
             "hardware_checks": {k: dict(v) for k, v in check.checks.items()},
             "hardware": dict(check.hardware), "buildable": check.passed,
             "achieved": {k: qft.jsonable(c[k]) for k in ("G_1e4", "G_1e5", "noise_amplification")},
-            "cancellations": list(check.cancellations), "structure": design.info.get("structure")}
+            "cancellations": list(check.cancellations), "structure": design.info.get("structure"),
+            "settling_time_60s_horizon_s": qft.jsonable(check.settling_time_s)}
 
 
 def frontier_json(result: Frontier) -> list[dict[str, Any]]:

@@ -117,7 +117,7 @@ def _glance_line(name: str, ev: Any, check: Any, unit: str) -> str:
             f"and current {peak_i:.3g} A over the test signals; {verdict}")
 
 
-def _fail_markers(prob: Any, evaluations: Mapping[str, Any]) -> list[str]:
+def _fail_markers(evaluations: Mapping[str, Any], checks: Mapping[str, Any]) -> list[str]:
     """One sentence per figure that carries a FAIL marker (the tracking-frequency figures)."""
     out = []
     for name, ev in evaluations.items():
@@ -131,8 +131,10 @@ def _fail_markers(prob: Any, evaluations: Mapping[str, Any]) -> list[str]:
             f"at {tr.worst_omega[i]:.4g} rad/s. B_L and B_U are sufficient (not necessary) "
             "frequency-domain models of the step specs, used to shape the prefilter; the step specs "
             "themselves are checked in the time domain and the verdict of each is in the table above"
-            + (" (a notch near a beam mode: the controller's zeros cancel that mode)"
-               if ev.design.name == "automatic" else "") + ".")
+            + (" (here a notch: the controller's zeros cancel a lightly damped beam mode, see the "
+               "cancellation check)" if checks[name].cancellations else
+               " (here the loop's bandwidth: |F T| falls below B_L above the loop's crossover)")
+            + ".")
     return out
 
 
@@ -158,11 +160,14 @@ def glance(report: Report, control: Any, results: BuildableResults) -> None:
                 + (", ".join(f"{k} ({req[k]['achieved']:.3g} instead of <= {req[k]['required']:.3g})"
                              if isinstance(req[k]["achieved"], float) else f"{k} ({req[k]['achieved']})"
                              for k in failed) if failed else "none of the paper's specs")
+                + f"; its worst 2 % settling time over a 60 s simulation is "
+                f"{results.checks['buildable'].settling_time_s:.3g} s (the evaluation's 1.2 s horizon "
+                "reports inf beyond it)"
                 + f"; it meets the paper's disturbance rejection of {control.problem.disturbance_limit:g} up "
                 f"to {results.design.info['band_edge_rad_s']:.3g} rad/s instead of "
                 f"{control.problem.disturbance_band[1]:.4g} rad/s. These verdicts hold for the full and the "
                 "--quick sampling alike: the quick run changes only the number of random members checked.")
-    for line in _fail_markers(control.problem, results.evaluations):
+    for line in _fail_markers(results.evaluations, results.checks):
         report.text(line)
 
 
