@@ -214,7 +214,7 @@ def _zpk(block: dict) -> control.TransferFunction:
 
 def test_design_json_schema_and_controller(run):
     design = json.loads((run["out"] / "design.json").read_text(encoding="utf-8"))
-    assert set(design) == DESIGN_KEYS
+    assert set(design) >= DESIGN_KEYS  # other entries: "buildable", "frontier" (issue 13), ...
     assert design["output_unit"] == "mm"
     assert design["alpha"] == params.paper().alpha
     assert design["tip_mass_range_kg"] == [0.0, 30e-6]
@@ -231,6 +231,22 @@ def test_design_json_schema_and_controller(run):
     costs = {r["quantity"]: r for r in _read_csv(run["out"] / "tables" / "cost_of_feedback.csv")}
     for omega, key in ((1e4, "G_1e4"), (1e5, "G_1e5")):
         assert abs(G(1j * omega)) == pytest.approx(float(costs[key]["automatic"]), rel=1e-9)
+
+
+def test_buildable_and_frontier_in_design_json_and_report(run):
+    design = json.loads((run["out"] / "design.json").read_text(encoding="utf-8"))
+    built = design["buildable"]
+    assert built["buildable"] is True and all(c["passed"] for c in built["hardware_checks"].values())
+    G = _zpk(built["controller"])
+    assert abs(G(1e5j)) == pytest.approx(built["achieved"]["G_1e5"], rel=1e-9)
+    assert design["hardware_verdicts"] == {"paper": False, "automatic": False, "buildable": True}
+    assert design["frontier"] and all(set(p) >= {"band_rad_s", "noise_amplification", "hf_gain", "feasible"}
+                                      for p in design["frontier"])
+    assert (run["out"] / "figures" / "buildable_frontier.png").is_file()
+    page = (run["out"] / "report.html").read_text(encoding="utf-8")
+    glance = page[page.index(">At a glance</h2>"):page.index(">Model</h2>")]
+    assert "V per um of sensor noise" in glance and "NOT BUILDABLE" in glance
+    assert "marks &#x27;worst: member" in glance  # every FAIL marker explained
 
 
 def test_design_comparison_is_consistent_with_design_json(run):
