@@ -194,20 +194,23 @@ def frontier_figure(results: BuildableResults, unit: str = "mm") -> Figure:
         ax.loglog([p.band_rad_s[1] for p in ok], [p.noise_amplification for p in ok], "o-",
                   label=f"least noise amplification, rejection {level:g}")
         bad = [p.band_rad_s[1] for p in pts if not p.feasible]
-        if bad:
-            ax.plot(bad, [front.noise_limit * 3] * len(bad), "x", color=ax.lines[-1].get_color(),
-                    label=f"infeasible with this hardware, rejection {level:g}")
+        if bad:  # no design at all: marked along the top edge of the axes
+            y = 0.96 - 0.05 * len(ax.lines) / 2
+            ax.plot(bad, [y] * len(bad), "x", color=ax.lines[-1].get_color(), ms=8,
+                    transform=ax.get_xaxis_transform(),
+                    label=f"no design within the hardware, rejection {level:g}")
     ax.axhline(front.noise_limit, color="k", ls="--", label=f"noise budget {front.noise_limit:.3g} V/{unit}")
     for name, marker in (("paper", "s"), ("automatic", "D"), ("buildable", "*")):
         ev = results.evaluations[name]
         edge = (results.design.info["band_edge_rad_s"] if name == "buildable"
                 else ev.check.frequency[1].band[1])
-        ax.plot([edge], [ev.cost["noise_amplification"]], marker, ms=10, label=f"{name} design")
+        ax.plot([edge], [ev.cost["noise_amplification"]], marker, ms=10,
+                label=f"{name} design" + ("" if name == "buildable" else " (outside the hardware)"))
     ax.set_xlabel("upper edge of the disturbance band (rad/s)")
     ax.set_ylabel(f"max |G/(1+L)| (V/{unit})")
     ax.set_title("Cost of feedback: least noise amplification per demand")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="center left")
+    ax.legend(fontsize=7, loc="center left", framealpha=0.9)
     return fig
 
 
