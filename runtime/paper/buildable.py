@@ -15,9 +15,13 @@ between them. A gain-stabilised loop of this plant is a PI controller with a rol
 the first mode: :data:`STRUCTURE`, four parameters. The search evaluates every candidate of a
 fixed grid (:func:`candidate_grid`) on the vertex members of the dense sampling at
 :data:`SEARCH_OMEGA`, vectorised over candidates, members and frequencies, and checks the
-closed-loop poles of the chosen ones (on 2026-12-16 the package's ``shape_loop`` seeded with
-this structure ended with an unstable nominal loop at every band edge tried, so it is not used
-here; see the report).
+closed-loop poles of the chosen ones. The direct search is deterministic, takes about 12
+CPU-s for all 6000 candidates and judges every band edge on one candidate set, which makes the
+frontier monotone; the package's ``iterate_loop_shaping`` (continuous parameters, about 5..15
+CPU-s per demand) seeded with the buildable design agrees where it was tried: a design of
+this structure with ``k`` 0.32, ``z`` 0.64, ``a`` 7.4 rad/s at a band edge of 0.03 rad/s, and
+no feasible design at 0.1 rad/s (input disturbance 0.105 > 0.1, robust stability 1.16 > 1.1),
+measured on 2026-12-16.
 
 * :func:`buildable_design`: among the stable candidates that meet every hardware spec
   (robust stability with the unmodelled-dynamics margin, the noise budget), the one whose

@@ -278,10 +278,10 @@ def section(report: Report, control: Any, results: BuildableResults) -> None:
         + f" (V/{prob.output_unit}, rad/s), chosen among {info['search_candidates']} candidates "
         f"(search {info['search_time_s']:.1f} CPU-s) as the one whose band of disturbance rejection at "
         f"{prob.disturbance_limit:g} reaches highest ({info['band_edge_rad_s']:.3g} rad/s) while meeting the "
-        "hardware; prefilter by the automatic design's procedure (" + str(info["prefilter"]) + "). The "
-        "package's loop shaper seeded with this structure ended with an unstable nominal loop at every "
-        "band edge tried, so the stage searches the structure's parameters directly (see "
-        "trilayer.runtime.paper.buildable).")
+        "hardware; prefilter by the automatic design's procedure (" + str(info["prefilter"]) + "). A "
+        "direct search of the structure's four parameters rather than the loop shaper: deterministic, "
+        "one candidate set for every demand of the frontier (see trilayer.runtime.paper.buildable for "
+        "how the loop shaper compares).")
     front = results.frontier
     frows = [[p.rejection, p.band_rad_s[1], p.noise_amplification, p.hf_gain, p.feasible, p.buildable]
              for p in front.points]
