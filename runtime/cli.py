@@ -1,4 +1,4 @@
-"""The ``trilayer`` command line: ``derive``, ``reproduce`` and ``bench``.
+"""The ``trilayer`` command line: ``derive``, ``reproduce``, ``bench`` and ``frontier``.
 
 Only this module is imported to parse the command line: every sub-command's module (sympy for
 ``derive``, the model and QFT for ``reproduce`` and ``bench``) is imported when that command runs,
@@ -47,6 +47,25 @@ def _bench(args: argparse.Namespace) -> int:
     from trilayer.runtime import bench
 
     return bench.main(args)
+
+
+def _frontier(args: argparse.Namespace) -> int:
+    from trilayer.runtime.report import buildable_sections
+
+    return buildable_sections.frontier_main(args)
+
+
+def _add_frontier(commands: argparse._SubParsersAction) -> None:
+    parser = commands.add_parser("frontier", help="the cost-of-feedback frontier under the hardware limits",
+                                 description="Least noise amplification of a stable controller meeting "
+                                             "the disturbance band at each demand, for the plant and the "
+                                             "[hardware] table of --params (about 15 CPU-s).")
+    parser.add_argument("--params", default=None, metavar="FILE",
+                        help="TOML parameter file with an optional [hardware] table (see "
+                             "trilayer.runtime.model.hardware); default: the paper and the documented defaults")
+    parser.add_argument("--json", type=pathlib.Path, default=None, metavar="FILE",
+                        help="also write the frontier as JSON to FILE (checked before the run)")
+    parser.set_defaults(handler=_frontier)
 
 
 def _add_derive(commands: argparse._SubParsersAction) -> None:
@@ -129,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_derive(commands)
     _add_reproduce(commands)
     _add_bench(commands)
+    _add_frontier(commands)
     return parser
 
 

@@ -161,3 +161,16 @@ def test_bad_arguments():
         bd.candidate_grid(step=0)
     with pytest.raises(TypeError, match="voltage_limit"):
         hardware.Hardware(voltage_limit=True)
+
+
+def test_frontier_command_refuses_bad_input_before_any_work(tmp_path: pathlib.Path, capsys):
+    from trilayer.runtime import cli
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text('base = "paper"\n[hardware]\nsensor_noise_rms = "1 um"\n')
+    assert cli.main(["frontier", "--params", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("trilayer frontier: error: ") and "sensor_noise_rms" in err
+    assert cli.main(["frontier", "--params", str(tmp_path / "missing.toml")]) == 2
+    assert "not found" in capsys.readouterr().err
+    assert "frontier" in cli.build_parser().format_help()

@@ -29,7 +29,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
 def test_a_failing_stage_is_one_line_naming_the_stage(tmp_path, monkeypatch):
-    def failing_build(p, *, quick=False, progress=print, params_source=""):
+    def failing_build(p, *, quick=False, progress=print, params_source="", **options):
         progress("model: FEM Tables 4 and 5")
         raise numpy.linalg.LinAlgError("Eigenvalues did not converge")
 

@@ -21,7 +21,8 @@ from matplotlib.figure import Figure
 from trilayer.runtime.model import hardware as _hardware
 from trilayer.runtime.report.html import Report
 
-__all__ = ["BuildableResults", "load_hardware", "compute", "glance", "section", "frontier_figure"]
+__all__ = ["BuildableResults", "load_hardware", "compute", "glance", "section", "frontier_figure",
+           "frontier_main"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -332,3 +333,57 @@ def _plain(x: Any) -> Any:
     if isinstance(x, np.bool_):
         return bool(x)
     return x
+
+
+def frontier_main(args: Any) -> int:
+    """Handler of ``trilayer frontier``: the cost-of-feedback frontier for a parameter file's
+    plant and hardware, printed as a table (and written as JSON with ``--json``).
+
+    Cheaper than ``trilayer reproduce``: only the control problem, the direct search and the
+    frontier (no automatic design, no report). Exit status 0, or 2 for a bad parameter file or
+    ``--json`` target (one line on stderr, before any work).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``params`` (path or None) and ``json`` (path or None).
+
+    Returns
+    -------
+    int
+    """
+    import json
+    import sys
+
+    from trilayer.runtime import atomic
+    from trilayer.runtime.paper import actuator_control as ac
+    from trilayer.runtime.paper import buildable as bd
+    from trilayer.runtime.report import reproduce
+
+    try:
+        p = reproduce.load_parameters(args.params)
+        hw, source = load_hardware(args.params)
+        if args.json is not None:
+            atomic.check_file_target(args.json)
+    except (reproduce.ReproduceError, ValueError, TypeError) as error:
+        print(f"trilayer frontier: error: {' '.join(str(error).split())}", file=sys.stderr, flush=True)
+        return 2
+    t0 = time.process_time()
+    prob = ac.problem(p, n_random=0)
+    front = bd.frontier(prob, hw)
+    unit = prob.output_unit
+    print(f"trilayer frontier: hardware from {source}; noise budget {front.noise_limit:.4g} V/{unit}; "
+          f"{front.n_candidates} candidates of {bd.STRUCTURE}")
+    print(f"{'rejection':>9} {'band edge rad/s':>15} {'max|G/(1+L)| V/' + unit:>18} {'|G(j1e4)|':>10} "
+          f"{'feasible':>8} {'buildable':>9}")
+    for pt in front.points:
+        na = "-" if pt.noise_amplification is None else f"{pt.noise_amplification:.4g}"
+        hf = "-" if pt.hf_gain is None else f"{pt.hf_gain:.3g}"
+        print(f"{pt.rejection:>9g} {pt.band_rad_s[1]:>15.4g} {na:>18} {hf:>10} {str(pt.feasible):>8} "
+              f"{str(pt.buildable):>9}")
+    print(f"trilayer frontier: {time.process_time() - t0:.1f} CPU-s", flush=True)
+    if args.json is not None:
+        atomic.write_text(args.json, json.dumps({"hardware": hw.as_dict(), "noise_limit": front.noise_limit,
+                                                 "frontier": _plain(bd.frontier_json(front))},
+                                                allow_nan=False, indent=1) + "\n")
+    return 0
