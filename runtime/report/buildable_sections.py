@@ -166,8 +166,10 @@ def glance(report: Report, control: Any, results: BuildableResults) -> None:
                 "reports inf beyond it)"
                 + f"; it meets the paper's disturbance rejection of {control.problem.disturbance_limit:g} up "
                 f"to {results.design.info['band_edge_rad_s']:.3g} rad/s instead of "
-                f"{control.problem.disturbance_band[1]:.4g} rad/s. These verdicts hold for the full and the "
-                "--quick sampling alike: the quick run changes only the number of random members checked.")
+                f"{control.problem.disturbance_band[1]:.4g} rad/s. The buildable design is chosen on the "
+                "vertex members of the coefficient box, which --quick does not reduce; --quick changes only "
+                "how many random members the final checks above visit (on 2026-12-16 the full and the "
+                "quick sampling gave the same verdicts).")
     for line in _fail_markers(results.evaluations, results.checks):
         report.text(line)
 
@@ -307,10 +309,28 @@ def section(report: Report, control: Any, results: BuildableResults) -> None:
         f"{results.time_s:.1f} CPU-s. Along each rejection level the least noise amplification is "
         "non-decreasing in the band edge by construction (one candidate set for all edges); it is an "
         "upper bound on what a richer controller structure could reach.")
+    _buildable_figures(report, prob, results.evaluations["buildable"])
     _merge_design_json(report, {"buildable": bd.buildable_json(d, results.evaluations["buildable"],
                                                                results.checks["buildable"]),
                                 "frontier": bd.frontier_json(front),
                                 "hardware_verdicts": {n: c.passed for n, c in results.checks.items()}})
+
+
+def _buildable_figures(report: Report, prob: Any, ev: Any) -> None:
+    """The buildable design's versions of the control figures (step, tracking, disturbance, sines)."""
+    try:
+        from trilayer.runtime.paper import actuator_control as ac
+        from trilayer.runtime.report import figures_control as fc
+    except ModuleNotFoundError as error:  # matplotlib-free installs: the tables say it all
+        report.text(f"Not included: the buildable design's figures ({error}).")
+        return
+    for name, fig in (("step", fc.step_figure(prob, ev)),
+                      ("tracking_frequency", fc.tracking_frequency_figure(prob, ev)),
+                      ("input_disturbance", fc.disturbance_figure(ev)),
+                      ("sines", fc.signal_figure(ev, "sines", ac.sine_reference,
+                                                 "R = sin(0.5 pi t) + sin(2 pi t) mm"))):
+        report.figure(f"buildable_{name}", fig, f"buildable: {name.replace('_', ' ')} (the control "
+                      "section's figure for the buildable design)")
 
 
 def _merge_design_json(report: Report, entries: Mapping[str, Any]) -> None:
