@@ -168,8 +168,7 @@ def glance(report: Report, control: Any, results: BuildableResults) -> None:
                 f"to {results.design.info['band_edge_rad_s']:.3g} rad/s instead of "
                 f"{control.problem.disturbance_band[1]:.4g} rad/s. The buildable design is chosen on the "
                 "vertex members of the coefficient box, which --quick does not reduce; --quick changes only "
-                "how many random members the final checks above visit (on 2026-12-16 the full and the "
-                "quick sampling gave the same verdicts).")
+                "how many random members the final checks above visit.")
     for line in _fail_markers(results.evaluations, results.checks):
         report.text(line)
 
