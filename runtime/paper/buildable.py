@@ -363,7 +363,8 @@ def buildable_design(prob: ControlProblem, hw: _hardware.Hardware, found: Search
     """The recommended design under the hardware: among the stable candidates meeting the
     unmodelled margin and the noise budget, the one whose band of disturbance rejection at the
     paper's level (0.1) reaches highest (ties: at three times that level, then the least noise
-    amplification); the package's prefilter for the step specs.
+    amplification); the package's prefilter for the step specs, kept only if the unit step of the
+    vertex members (60 s) settles faster with it than without it (overshoot within the spec first).
 
     Parameters
     ----------
@@ -406,12 +407,21 @@ def buildable_design(prob: ControlProblem, hw: _hardware.Hardware, found: Search
                                           n_samples=200, seed=prob.seed + 1, units=prob.output_unit)],
                            prob.params, prob.output_unit)
     F, pre, pre_band = prefilter_for(prob, G, check)
+    # the prefilter is shaped against tolerance models this slow loop cannot follow; keep it
+    # only if the step (overshoot within the spec, then settling) is better with it than without
+    steps = {name: _long_step(prob, Design("buildable", G, f))
+             for name, f in (("prefilter", F), ("none", Controller((Gain(1.0),))))}
+    key = {n: (o > prob.step_spec.overshoot, t) for n, (o, t) in steps.items()}
+    kept = min(key, key=key.get)
+    F = F if kept == "prefilter" else Controller((Gain(1.0),))
     info = {"structure": STRUCTURE, "parameters": dict(zip(("k", "z", "a", "zeta"),
                                                              map(float, found.rows[i]))),
             "search_candidates": int(found.rows.shape[0]), "search_time_s": found.time_s,
             "design_time_s": time.process_time() - t0, "prefilter": pre.message,
             "prefilter_band_rad_s": pre_band, "search_rejection_ratio": float(worst[i]),
-            "band_edge_rad_s": float(reach[i]), "band_edge_3x_rad_s": float(reach_3[i])}
+            "band_edge_rad_s": float(reach[i]), "band_edge_3x_rad_s": float(reach_3[i]),
+            "prefilter_kept": kept == "prefilter",
+            "step_60s": {n: {"overshoot": o, "settling_time_s": t} for n, (o, t) in steps.items()}}
     return Design("buildable", G, F, info)
 
 
@@ -453,12 +463,17 @@ CHECK_OMEGA = np.geomspace(1e-3, 1e6, 3601)
 LONG_STEP_TIME = np.linspace(0.0, 60.0, 6001)
 
 
-def _long_settling(prob: ControlProblem, design: Design) -> float:
+def _long_step(prob: ControlProblem, design: Design) -> tuple[float, float]:
+    """Worst overshoot and 2 % settling time of the unit step on the vertex members, 60 s."""
     fam = prob.family.subset(np.arange(prob.n_vertices))
     loops = qft.closed_loop_family(fam, design.controller, design.prefilter)
     res = qft.simulate_family(loops, LONG_STEP_TIME, reference=1.0)
     m = qft.step_metrics(LONG_STEP_TIME, res.output, loops.dcgain()[0, 0], 1.0, prob.step_spec.settling_band)
-    return float(np.max(m.settling_time))
+    return float(np.max(m.overshoot)), float(np.max(m.settling_time))
+
+
+def _long_settling(prob: ControlProblem, design: Design) -> float:
+    return _long_step(prob, design)[1]
 
 
 def _fine_family(prob: ControlProblem, n_elements: int) -> _plant.PlantFamily:

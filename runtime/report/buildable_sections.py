@@ -280,7 +280,11 @@ def section(report: Report, control: Any, results: BuildableResults) -> None:
         + f" (V/{prob.output_unit}, rad/s), chosen among {info['search_candidates']} candidates "
         f"(search {info['search_time_s']:.1f} CPU-s) as the one whose band of disturbance rejection at "
         f"{prob.disturbance_limit:g} reaches highest ({info['band_edge_rad_s']:.3g} rad/s) while meeting the "
-        "hardware; prefilter by the automatic design's procedure (" + str(info["prefilter"]) + "). A "
+        "hardware. Prefilter: the automatic design's procedure (" + str(info["prefilter"]) + ") gives a "
+        "step settling in " + f"{info['step_60s']['prefilter']['settling_time_s']:.3g} s, no prefilter "
+        f"{info['step_60s']['none']['settling_time_s']:.3g} s (worst vertex member, 60 s simulation); "
+        + ("the prefilter is kept" if info["prefilter_kept"] else "so the design has none (F = 1)")
+        + ". A "
         "direct search of the structure's four parameters rather than the loop shaper: deterministic, "
         "one candidate set for every demand of the frontier (see trilayer.runtime.paper.buildable for "
         "how the loop shaper compares).")
