@@ -441,12 +441,15 @@ class BuildableCheck:
         worst 2 % settling time of the unit step on the vertex members over
         :data:`LONG_STEP_TIME` (``inf`` if some member has not settled by its end): the
         evaluation's 1.2 s horizon reports ``inf`` for any slower design.
+    overshoot : float
+        worst overshoot of the same 60 s step (the 1.2 s horizon misses a late one).
     """
 
     checks: Mapping[str, Mapping[str, Any]]
     cancellations: tuple[str, ...]
     hardware: Mapping[str, float]
     settling_time_s: float = float("inf")
+    overshoot: float = float("inf")
 
     @property
     def passed(self) -> bool:
@@ -470,10 +473,6 @@ def _long_step(prob: ControlProblem, design: Design) -> tuple[float, float]:
     res = qft.simulate_family(loops, LONG_STEP_TIME, reference=1.0)
     m = qft.step_metrics(LONG_STEP_TIME, res.output, loops.dcgain()[0, 0], 1.0, prob.step_spec.settling_band)
     return float(np.max(m.overshoot)), float(np.max(m.settling_time))
-
-
-def _long_settling(prob: ControlProblem, design: Design) -> float:
-    return _long_step(prob, design)[1]
 
 
 def _fine_family(prob: ControlProblem, n_elements: int) -> _plant.PlantFamily:
@@ -536,9 +535,9 @@ def check_buildable(prob: ControlProblem, hw: _hardware.Hardware, design: Design
         "|T| / min(1.1, 1/|W|)")
     flagged = qft.lightly_damped_cancellations(family_poles(prob.family), G)
     put("lightly_damped_cancellations", 0, len(flagged), "count")
-    settle = (_long_settling(prob, design) if evaluation.check.stability.family_stable
-              else float("inf"))
-    return BuildableCheck(out, tuple(c.describe() for c in flagged[:5]), hw.as_dict(), settle)
+    over, settle = (_long_step(prob, design) if evaluation.check.stability.family_stable
+                    else (float("inf"), float("inf")))
+    return BuildableCheck(out, tuple(c.describe() for c in flagged[:5]), hw.as_dict(), settle, over)
 
 
 def _zpk(c: Controller) -> dict[str, Any]:
@@ -570,7 +569,8 @@ def buildable_json(design: Design, evaluation: Any, check: BuildableCheck) -> di
             "hardware": dict(check.hardware), "buildable": check.passed,
             "achieved": {k: qft.jsonable(c[k]) for k in ("G_1e4", "G_1e5", "noise_amplification")},
             "cancellations": list(check.cancellations), "structure": design.info.get("structure"),
-            "settling_time_60s_horizon_s": qft.jsonable(check.settling_time_s)}
+            "settling_time_60s_horizon_s": qft.jsonable(check.settling_time_s),
+            "overshoot_60s_horizon": qft.jsonable(check.overshoot)}
 
 
 def frontier_json(result: Frontier) -> list[dict[str, Any]]:

@@ -269,6 +269,17 @@ def section(report: Report, control: Any, results: BuildableResults) -> None:
             report.text(f"{n}: lightly damped cancellations flagged, e.g. "
                         + "; ".join(results.checks[n].cancellations[:2]) + ".")
     columns, spec_rows = ac.comparison_rows(prob, results.evaluations)
+    step = prob.step_spec
+    for key, quantity, required, attr in (
+            ("step_overshoot_60s", "max overshoot of the unit step over 60 s (vertex members)",
+             step.overshoot, "overshoot"),
+            ("step_settling_time_60s", "max 2 % settling time of the unit step over 60 s (vertex "
+             "members), s", step.settling_time, "settling_time_s")):
+        row = [key, quantity, required]
+        for n in results.evaluations:
+            value = getattr(results.checks[n], attr)
+            row += [value if math.isfinite(value) else "inf", bool(value <= required)]
+        spec_rows.insert(next(i for i, r in enumerate(spec_rows) if r[0] == "steady_state_error"), row)
     report.table("three_designs", "The paper's, the unconstrained automatic and the buildable design "
                  "side by side: the paper's seven specs and the cost of feedback (worst member)",
                  columns, spec_rows)
