@@ -57,8 +57,23 @@ __all__ = ["Hardware", "HARDWARE_INFO", "default", "load", "from_mapping"]
 
 
 def _field(default: float, unit: str, doc: str, lower: float, upper: float) -> Any:
-    return dataclasses.field(default=default, metadata={"unit": unit, "doc": doc,
-                                                        "lower": lower, "upper": upper})
+    return dataclasses.field(default=default, metadata={"unit": unit, "doc": doc, "lower": lower,
+                                                        "upper": upper, "source": _SOURCE[doc]})
+
+
+#: Where each default comes from (the module docstring says more), by field meaning.
+_SOURCE = {
+    "amplifier voltage limit": "PPy trilayers are driven at 0.5..2 V; above ~2 V the polymer over-oxidises",
+    "amplifier bandwidth": "a small power op-amp or potentiostat stage (10 kHz)",
+    "actuator current limit": "a 100 mA-class amplifier stage",
+    "displacement sensor noise, RMS": "a laser-triangulation sensor at full bandwidth (1 um RMS)",
+    "displacement sensor bandwidth": "such a sensor's output filter (2 kHz)",
+    "share of the voltage range for noise": "a choice: 10 % for noise, the rest for the signal",
+    "sample period of the digital controller": "a 10 kHz digital implementation (1.5 periods of delay)",
+    "relative model error at low frequency": "the Eq. (11) box covers the electrochemistry; 10 % for the rest",
+    "relative model error at high frequency": "beyond the trusted band the model may be off by 200 %",
+    "frequency where the model error is 100 %": "between the 2nd (400..560) and 3rd (1.3e3..1.6e3 rad/s) beam modes",
+}
 
 
 @dataclasses.dataclass(frozen=True)

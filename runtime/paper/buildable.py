@@ -193,23 +193,55 @@ class Search:
     hf_gain: np.ndarray
     members: _plant.PlantFamily
     time_s: float
-    _stable: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_stable", {})  # candidate index -> stable (a cache, not a field)
 
     def band_edge(self, level: float) -> np.ndarray:
-        """``(n,)`` largest search frequency up to which ``rejection <= level`` (0 if none)."""
+        """``(n,)`` largest search frequency up to which ``rejection <= level`` (0 if none).
+
+        Parameters
+        ----------
+        level : float
+            the rejection level.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
         bad = self.rejection > level
         first = np.where(bad.any(axis=1), np.argmax(bad, axis=1), self.omega.size)
         return np.where(first > 0, self.omega[np.maximum(first - 1, 0)], 0.0)
 
     def stable(self, i: int) -> bool:
-        """Closed-loop stability (poles) of candidate ``i`` on the search members (cached)."""
+        """Closed-loop stability (poles) of candidate ``i`` on the search members (cached).
+
+        Parameters
+        ----------
+        i : int
+            candidate index.
+
+        Returns
+        -------
+        bool
+        """
         if i not in self._stable:
             self._stable[i] = bool(qft.closed_loop_stability(self.members, controller_of(self.rows[i]))
                                    .family_stable)
         return self._stable[i]
 
     def first_stable(self, order: np.ndarray) -> int | None:
-        """The first stable candidate of ``order`` (indices), or None."""
+        """The first stable candidate of ``order`` (indices), or None.
+
+        Parameters
+        ----------
+        order : numpy.ndarray
+            candidate indices in order of preference.
+
+        Returns
+        -------
+        int or None
+        """
         return next((int(i) for i in order if self.stable(int(i))), None)
 
 

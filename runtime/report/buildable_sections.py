@@ -217,7 +217,8 @@ def frontier_figure(results: BuildableResults, unit: str = "mm") -> Figure:
 
 
 def _hardware_rows(hw: _hardware.Hardware) -> list[list[Any]]:
-    return [[name, getattr(hw, name), info["unit"], info["doc"]] for name, info in _hardware.HARDWARE_INFO.items()]
+    return [[name, getattr(hw, name), info["unit"], info["doc"], info["source"]]
+            for name, info in _hardware.HARDWARE_INFO.items()]
 
 
 def section(report: Report, control: Any, results: BuildableResults) -> None:
@@ -240,7 +241,8 @@ def section(report: Report, control: Any, results: BuildableResults) -> None:
                 "over-oxidises), 0.1 A a 100 mA-class amplifier stage, 1 um RMS a laser-triangulation "
                 "displacement sensor at full bandwidth, 10 kHz sampling, and a model error of 10 % at low "
                 "frequency reaching 100 % at 1e3 rad/s (between the second and third beam modes).")
-    report.table("hardware", "Hardware limits of this run (SI units)", ["name", "value", "unit", "meaning"],
+    report.table("hardware", "Hardware limits of this run (SI units) and where each default comes from",
+                 ["name", "value", "unit", "meaning", "source of the default"],
                  _hardware_rows(hw))
     spec_limit = hw.noise_amplification_limit * (1e-3 if prob.output_unit == "mm" else 1.0)
     report.text(

@@ -234,6 +234,7 @@ def build(p: Parameters, *, quick: bool = False, progress: Callable[[str], None]
     control = _control_results(p, quick, progress)
     progress("control: the buildable design under the hardware limits, the cost-of-feedback frontier")
     built = buildable_sections.compute(control, *(hardware or buildable_sections.load_hardware(None)))
+    print(f"    buildable design, frontier and hardware checks: {built.time_s:.1f} CPU-s", flush=True)
     progress("admittance: Golubev interval model; the errata list, symbolic and numeric")
     golubev = identification.golubev(p)
     findings = errata.collect(p, golubev_result=golubev)
