@@ -248,7 +248,7 @@ def test_buildable_and_frontier_in_design_json_and_report(run):
     page = (run["out"] / "report.html").read_text(encoding="utf-8")
     glance = page[page.index(">At a glance</h2>"):page.index(">Model</h2>")]
     assert "V per um of sensor noise" in glance and "NOT BUILDABLE" in glance
-    assert "marks &#x27;worst: member" in glance  # every FAIL marker explained
+    assert "tracking-frequency figure marks worst member" in glance  # every FAIL marker explained
 
 
 def test_design_comparison_is_consistent_with_design_json(run):

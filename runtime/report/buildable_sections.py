@@ -127,7 +127,8 @@ def _fail_markers(evaluations: Mapping[str, Any], checks: Mapping[str, Any]) -> 
             continue
         i = tr.worst_member
         out.append(
-            f"The {name} tracking-frequency figure marks 'worst: member {i}, FAIL': |F T| of that "
+            f"The {name} tracking-frequency figure marks worst member {i} FAIL (ratio "
+            f"{tr.worst_ratio[i]:.3g}): |F T| of that "
             f"member leaves the tolerance band [B_L, B_U] by {20 * math.log10(tr.worst_ratio[i]):.3g} dB "
             f"at {tr.worst_omega[i]:.4g} rad/s. B_L and B_U are sufficient (not necessary) "
             "frequency-domain models of the step specs, used to shape the prefilter; the step specs "
