@@ -15,6 +15,7 @@ module              concept
 ``controller``      the factored :class:`Controller` (a python-control citizen)
 ``realisation``     well-scaled state-space realisations
 ``families``        state-space plant families, closed-loop families, frequency responses
+``delay``           plant families with transport delays, Pade approximants
 ``stability``       closed-loop stability of a family or a nominal plant
 ``loopshape``       automatic loop shaping (:func:`shape_loop`)
 ``iteration``       shape, check densely, add failing frequencies, reshape
@@ -24,6 +25,7 @@ module              concept
 ``hardware_specs``  specs from hardware limits: noise effort, unmodelled dynamics
 ``cancellation``    the rule against cancelling lightly damped plant poles
 ``plots``           Nichols charts and family plots
+``shaping_page``    the interactive loop-shaping page (HTML text; ``trilayer shape``)
 ==================  =====================================================================
 
 Flow: templates -> specs -> bounds -> shape_loop (iterate_loop_shaping) -> design_prefilter ->
@@ -39,6 +41,7 @@ from .elements import *  # noqa: F401,F403
 from .controller import *  # noqa: F401,F403
 from .realisation import *  # noqa: F401,F403
 from .families import *  # noqa: F401,F403
+from .delay import *  # noqa: F401,F403
 from .stability import *  # noqa: F401,F403
 from .loopshape import *  # noqa: F401,F403
 from .iteration import *  # noqa: F401,F403
@@ -48,12 +51,13 @@ from .checks import *  # noqa: F401,F403
 from .hardware_specs import *  # noqa: F401,F403
 from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
+from .shaping_page import *  # noqa: F401,F403
 from . import (cancellation, hardware_specs)  # noqa: E402
-from . import (checks, controller, elements, families, horowitz, interval, iteration, loopshape, plots, prefilter,
-               realisation, simulation, specs, stability, templates, validation)
+from . import (checks, controller, delay, elements, families, horowitz, interval, iteration, loopshape, plots,
+               prefilter, realisation, shaping_page, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
-MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, stability,
-           loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation, plots)
+MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
+           stability, loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation, plots, shaping_page)
 
 __all__ = [name for module in MODULES for name in module.__all__]

@@ -167,9 +167,7 @@ def glance(report: Report, control: Any, results: BuildableResults) -> None:
                 "reports inf beyond it)"
                 + f"; it meets the paper's disturbance rejection of {control.problem.disturbance_limit:g} up "
                 f"to {results.design.info['band_edge_rad_s']:.3g} rad/s instead of "
-                f"{control.problem.disturbance_band[1]:.4g} rad/s. The buildable design is chosen on the "
-                "vertex members of the coefficient box, which --quick does not reduce; --quick changes only "
-                "how many random members the final checks above visit.")
+                f"{control.problem.disturbance_band[1]:.4g} rad/s.")
     for line in _fail_markers(results.evaluations, results.checks):
         report.text(line)
 
