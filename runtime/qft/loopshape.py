@@ -19,10 +19,16 @@ It runs
    the merit function ``log10(cost) + 10 sum(v) + sum(v**2)`` (``v`` the margin shortfalls in
    dB) and keeps the nominal loop stable; otherwise the sector is halved (a trust region).
    Right half-plane zeros of the LP numerator are reflected into the left half-plane;
-2. a *local refinement* (Nelder-Mead from the LP result, the seed and deterministic
-   perturbations) over the gain, poles and zeros of the controller in log coordinates (zeta as
-   a logit), minimising the same merit function, with a graded barrier on nominal instability
-   for rational plants (spectral abscissa of the closed-loop matrix);
+2. a *local refinement* (from the LP result, the seed and deterministic perturbations) over
+   the gain, poles and zeros of the controller in log coordinates (zeta as a logit), inside a
+   search box (corner frequencies within a factor 100 of the design band, damping ratios in
+   [0.005, 0.995], the gain within e^25 of its start: no degenerate controllers), on the
+   vectorised merit of :mod:`~trilayer.runtime.qft.merit` (many candidates per numpy call):
+   an SQP with batched finite-difference Jacobians (kept where it lowers the merit), then a
+   Nelder-Mead polish of the same merit function. The stability barrier works for every plant
+   kind: the Nyquist count of the nominal loop on a fixed dense grid, graded by the spectral
+   abscissa (rational plants) or the adaptive Nyquist count (callable plants) where the
+   count says unstable or cannot resolve the curve;
 3. an exact *verification* with ``Bound.allows`` at every design frequency, the last
    (high-frequency) bound on a dense grid above the last design frequency (failures there are
    added to the design frequencies and the loop is reshaped, ``dense_rounds``), the given
@@ -57,6 +63,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -136,6 +143,23 @@ class _BoundTable:
             m = np.where(beyond & ~on_grid, -_CAP_DB, m)
         m = np.where(np.isnan(mag_raw), -_CAP_DB, m)
         return np.clip(m, -_CAP_DB, _CAP_DB)
+
+    def exact_margins(self, loop: np.ndarray) -> np.ndarray:
+        """:meth:`margins` from each bound's own ``margin_db`` (exact at any phase for bounds
+        with a closed form, the grid rule otherwise): the sign agrees with ``Bound.allows``.
+        One call per frequency, vectorised over the leading axes."""
+        loop = np.asarray(loop, complex)
+        out = np.full(loop.shape, -_CAP_DB)
+        ok = np.isfinite(loop) & (loop != 0)
+        with np.errstate(divide="ignore"):
+            mag = np.where(ok, 20.0 * np.log10(np.where(ok, np.abs(loop), 1.0)), 0.0)
+        ph = np.degrees(np.angle(loop))
+        for f, b in enumerate(self.bounds):
+            if not hasattr(b, "margin_db"):  # a Bound-like object without it: the grid rule
+                out[..., f] = self.margins(loop)[..., f]
+                continue
+            out[..., f] = np.where(ok[..., f], b.margin_db(ph[..., f], mag[..., f]), -_CAP_DB)
+        return np.clip(np.nan_to_num(out, nan=-_CAP_DB, neginf=-_CAP_DB), -_CAP_DB, _CAP_DB)
 
     def _signed(self, f: np.ndarray, j: np.ndarray, mag: np.ndarray) -> np.ndarray:
         # empty (padding) intervals [+inf, -inf] give -inf, so no mask is needed
@@ -300,7 +324,8 @@ def bound_margins(bounds: Sequence[Any], loop_values: Any) -> np.ndarray:
     numpy.ndarray
         Signed margin per frequency: > 0 allowed (distance to the nearest edge of the allowed
         interval, dB), < 0 forbidden (distance to the nearest allowed interval), clipped to
-        +-120 dB. Between grid phases the smaller of the neighbouring margins is used.
+        +-120 dB. From each bound's ``Bound.margin_db``: exact at any phase for bounds that
+        carry their closed form, so the sign agrees with ``Bound.allows``.
     """
     table = _bound_table(bounds)
     lv = complex_array("loop_values", loop_values)
@@ -310,7 +335,7 @@ def bound_margins(bounds: Sequence[Any], loop_values: Any) -> np.ndarray:
         raise ValueError(
             f"loop_values must end with the {table.omega.size} bound frequencies, got {lv.shape}"
         )
-    return table.margins(lv)
+    return table.exact_margins(lv)
 
 
 # --------------------------------------------------------------------------------------------
@@ -345,6 +370,10 @@ class LoopShapeResult:
         ``(stage, cost, worst margin dB)`` after each stage.
     message : str
         Human-readable summary.
+    verified_omega : numpy.ndarray
+        Every frequency (rad/s) at which the verdict checked the nominal loop: the design
+        frequencies (``Bound.allows``), the dense high-frequency tail (the last bound) and the
+        dense grids of the nominal ``specs`` check, sorted and distinct.
     """
 
     controller: Controller
@@ -357,6 +386,7 @@ class LoopShapeResult:
     cost: float
     history: tuple
     message: str
+    verified_omega: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
 
 def default_structure(
@@ -537,7 +567,8 @@ class _Problem:
                          self.p_origin + origin_poles_of(ctrl), self.margin_db, exact_unstable)
 
     def margins(self, ctrl: Controller) -> np.ndarray:
-        return self.table.margins(self.p0 * ctrl.at_omega(self.table.omega))
+        """Exact margins (each bound's ``margin_db``) of the nominal loop with ``ctrl``."""
+        return self.table.exact_margins(self.p0 * ctrl.at_omega(self.table.omega))
 
     def cost(self, ctrl: Controller) -> float:
         return feedback_cost(ctrl, self.omega_last)
@@ -568,8 +599,12 @@ class _Problem:
         if self.plant_ss is None:
             return None
         try:
-            p = _closed_loop_poles(well_scaled_realisation(ctrl), self.plant_ss)
+            with warnings.catch_warnings():  # an extreme candidate's realisation may overflow
+                warnings.simplefilter("ignore", RuntimeWarning)
+                p = _closed_loop_poles(well_scaled_realisation(ctrl), self.plant_ss)
         except (ValueError, np.linalg.LinAlgError):
+            return math.inf
+        if not np.all(np.isfinite(p)):
             return math.inf
         return float(np.max(p.real)) if p.size else -math.inf
 
@@ -784,9 +819,10 @@ def _refine(prob: _Problem, ctrl: Controller, fixed: Sequence[int], maxiter: int
             history: list, stage: str) -> Controller:
     """Local refinement of the free parameters (log coordinates) on the vectorised merit
     (:class:`~trilayer.runtime.qft.merit.LoopMerit`: exact penalty on the bound margins, cost
-    of feedback, Nyquist-count barrier on nominal instability for every plant kind): a
-    quasi-Newton descent (L-BFGS-B inside the search box, forward-difference gradients as one
-    batch of candidates), then a Nelder-Mead polish (the margins are only piecewise smooth)."""
+    of feedback, Nyquist-count barrier on nominal instability for every plant kind): from a
+    start that meets its bounds an SQP (SLSQP inside the search box, value and Jacobians from
+    one batch of ``n + 1`` candidates), then a Nelder-Mead polish on the exact merit (the
+    conservative margins are only piecewise smooth)."""
     merit = prob.merit_for(ctrl, fixed)
     param = merit.param
     if param.n == 0:
@@ -1051,6 +1087,10 @@ def _dense_failures(prob: _Problem, dense: _BoundTable, ctrl: Controller) -> np.
     """Mask of the dense frequencies where the nominal loop violates both bounds."""
     w = dense[0].omega
     loop = nominal_response(prob.plant, w) * ctrl.at_omega(w)
+    last = dense[0].bounds[0]  # every row is the last design frequency's bound
+    if hasattr(last, "margin_db") and np.all(np.isfinite(loop)) and np.all(loop != 0):
+        m = last.margin_db(np.degrees(np.angle(loop)), 20.0 * np.log10(np.abs(loop)))
+        return ~(m >= 0.0)  # exact, as Bound.allows
     return np.maximum(dense[0].margins(loop), dense[1].margins(loop)) < 0.0
 
 
@@ -1085,12 +1125,14 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
             dense: tuple[_BoundTable, _BoundTable], specs: tuple = ()) -> LoopShapeResult:
     table = prob.table
     loop = prob.p0 * ctrl.at_omega(table.omega)
-    margins = table.margins(loop)
+    margins = table.exact_margins(loop)
     allowed = table.allowed(loop)
     stable = _stable(prob, ctrl, p_rhp, p_origin)
     damped = _stable(prob, ctrl, p_rhp, p_origin, min_damping) if stable else False
     dense_fail = dense[0].omega[_dense_failures(prob, dense, ctrl)]
-    nominal_fail = [c for c in _nominal_checks(prob.plant, ctrl, specs) if not c.family_passed] if stable else []
+    nominal = _nominal_checks(prob.plant, ctrl, specs) if stable else ()
+    nominal_fail = [c for c in nominal if not c.family_passed]
+    verified = np.unique(np.concatenate([table.omega, dense[0].omega] + [np.ravel(c.omega) for c in nominal]))
     empty = np.array([not np.any(table.lo[f] <= table.hi[f]) for f in range(table.omega.size)])
     # per specification: which of the intersected bounds limits (or blocks) at each frequency
     active, blocking = [], []
@@ -1103,7 +1145,7 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
             continue
         for b in comps:
             one = _bound_table([b.with_omega(float(w))] if hasattr(b, "with_omega") else [b])
-            m = float(one.margins(loop[f: f + 1])[0])
+            m = float(one.exact_margins(loop[f: f + 1])[0])
             ok = bool(one.allowed(loop[f: f + 1])[0])
             if not ok:
                 feasible_b = bool(np.any(one.lo <= one.hi))
@@ -1114,7 +1156,8 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
     feasible = bool(np.all(allowed) and stable and damped and dense_fail.size == 0 and not nominal_fail)
     if feasible:
         msg = (f"feasible: all {table.omega.size} design frequencies and {dense[0].omega.size} dense "
-               f"frequencies satisfied, nominal loop stable, cost of feedback {prob.cost(ctrl):.4g} "
+               f"frequencies satisfied, nominal loop stable, verified at {verified.size} frequencies from "
+               f"{verified.min():.3g} to {verified.max():.3g} rad/s, cost of feedback {prob.cost(ctrl):.4g} "
                f"(high-frequency gain {ctrl.high_frequency_gain:.4g})")
     else:
         parts = []
@@ -1140,5 +1183,5 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
     return LoopShapeResult(
         controller=ctrl, feasible=feasible, stable=stable, omega=table.omega.copy(),
         margins_db=margins, active=active, blocking=blocking, cost=prob.cost(ctrl),
-        history=tuple(history), message=msg,
+        history=tuple(history), message=msg, verified_omega=verified,
     )
