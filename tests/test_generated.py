@@ -95,10 +95,31 @@ def test_write_replaces_whole_folder_and_leaves_it_alone_on_failure(tmp_path, mo
 
 # --- generated functions against the sympy expressions -------------------------------------
 
-def _functions():
-    for module in emit.modules():
-        for fn in module.functions:
-            yield pytest.param(module.name, fn, id=f"{module.name}.{fn.name}")
+#: The generated modules (emit.modules() order). The test ids come from the checked-in code,
+#: so collecting this file does not run the derivation (about 13 CPU-s of sympy); the
+#: derivation runs once, in the ``derived`` fixture, and ``test_every_derived_function_is_tested``
+#: checks that both lists agree.
+MODULES = ("beam_element", "admittance_series", "coupling", "errata")
+
+
+def _generated_functions():
+    import importlib
+
+    for name in MODULES:
+        module = importlib.import_module(f"trilayer.generated.{name}")
+        for attr in module.__all__:
+            if callable(getattr(module, attr)):
+                yield pytest.param(name, attr, id=f"{name}.{attr}")
+
+
+@pytest.fixture(scope="module")
+def derived():
+    """Every derived function, ``(module, function) -> emit.Function``, derived once."""
+    return {(module.name, fn.name): fn for module in emit.modules() for fn in module.functions}
+
+
+def test_every_derived_function_is_tested(derived):
+    assert sorted(derived) == sorted(p.values for p in _generated_functions())
 
 
 def _random_arguments(fn, rng, shapes):
@@ -123,8 +144,9 @@ def _reference(fn, arguments):
     return results
 
 
-@pytest.mark.parametrize("module_name,fn", list(_functions()))
-def test_generated_equals_sympy_scalar_array_and_broadcast(module_name, fn):
+@pytest.mark.parametrize("module_name,function_name", list(_generated_functions()))
+def test_generated_equals_sympy_scalar_array_and_broadcast(module_name, function_name, derived):
+    fn = derived[(module_name, function_name)]
     module = __import__(f"trilayer.generated.{module_name}", fromlist=[fn.name])
     generated = getattr(module, fn.name)
     rng = np.random.default_rng(abs(hash(fn.name)) % 2**32 if False else 7)
@@ -142,12 +164,11 @@ def test_generated_equals_sympy_scalar_array_and_broadcast(module_name, fn):
             np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-13 * scale, err_msg=f"{fn.name} ({label})")
 
 
-def test_every_argument_is_used_or_defines_the_batch():
+def test_every_argument_is_used_or_defines_the_batch(derived):
     # pydy-style coverage: each output symbol is an argument (checked at construction), and the
     # argument lists are sorted, never taken from free_symbols.
-    for module in emit.modules():
-        for fn in module.functions:
-            assert [a.name for a in fn.arguments] == sorted(a.name for a in fn.arguments)
+    for fn in derived.values():
+        assert [a.name for a in fn.arguments] == sorted(a.name for a in fn.arguments)
 
 
 # --- properties of the element matrices -------------------------------------------------------
