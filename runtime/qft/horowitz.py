@@ -826,7 +826,10 @@ def _template_columns(templates: Any, n_omega: int) -> list[np.ndarray]:
 
 def _tracking_on_boundary(t: np.ndarray, p0: complex, delta_db: float, phases: np.ndarray) -> Bound:
     """Tracking bound of a large cloud from its boundary points, made safe by the enclosure
-    bound (maximum-modulus principle: |T| is extreme on the boundary unless -1 is enclosed)."""
+    bound (maximum-modulus principle: |T| is extreme on the boundary unless -1 is enclosed).
+
+    This bounds the REGION the boundary encloses; :func:`tracking_bound` of the whole cloud is
+    the exact bound of the samples themselves and, being near-linear now, is as cheap."""
     from .templates import nichols_boundary  # templates does not import bounds: no cycle
 
     rel = t / p0
@@ -834,7 +837,7 @@ def _tracking_on_boundary(t: np.ndarray, p0: complex, delta_db: float, phases: n
     if np.ptp(phase) >= 180.0:
         # the boundary is computed on phases wrapped to (-180, 180]: a template spanning 180 deg
         # or more around its nominal (a delay, a resonance) would be cut open there and its
-        # boundary would miss points, so the bound falls back to every pair (exact, O(n^2))
+        # boundary would miss points, so the bound falls back to the exact bound of all points
         return tracking_bound(t, p0, delta_db, phases)
     idx = nichols_boundary(phase, 20.0 * np.log10(np.abs(rel)))
     b = tracking_bound(t[idx], p0, delta_db, phases)
