@@ -17,6 +17,7 @@ module              concept
 ``families``        state-space plant families, closed-loop families, frequency responses
 ``delay``           plant families with transport delays, Pade approximants
 ``stability``       closed-loop stability of a family or a nominal plant
+``merit``           the loop shaper's merit function and SQP refinement
 ``loopshape``       automatic loop shaping (:func:`shape_loop`)
 ``iteration``       shape, check densely, add failing frequencies, reshape
 ``prefilter``       automatic prefilter design
@@ -28,6 +29,7 @@ module              concept
 ``cancellation``    the rule against cancelling lightly damped plant poles
 ``plots``           Nichols charts and family plots
 ``shaping_page``    the interactive loop-shaping page (HTML text; ``trilayer shape``)
+``gallery``         textbook QFT problems solved end to end and verified by brute force
 ==================  =====================================================================
 
 Flow: templates -> specs -> bounds -> shape_loop (iterate_loop_shaping) -> design_prefilter ->
@@ -56,13 +58,15 @@ from .hardware_specs import *  # noqa: F401,F403
 from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
-from . import (cancellation, certify, checks, controller, delay, elements, enclosures, families, hardware_specs,
-               horowitz, interval, iteration, loopshape, plots, prefilter, realisation, shaping_page, simulation,
-               specs, stability, templates, validation)
+from .merit import *  # noqa: F401,F403
+from .gallery import *  # noqa: F401,F403
+from . import (cancellation, certify, checks, controller, delay, elements, enclosures, families, gallery,
+               hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
+               shaping_page, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
 MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
-           stability, loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation, enclosures,
-           certify, plots, shaping_page)
+           stability, merit, loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation,
+           enclosures, certify, plots, shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]
