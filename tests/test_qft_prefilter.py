@@ -213,3 +213,23 @@ def test_unreachable_margin_tries_every_order_and_reports_infeasible():
     fmag = np.abs(np.squeeze(F(1j * omega)))[None, :] * np.abs(T)
     worst = min((20 * np.log10(fmag / lower)).min(), (20 * np.log10(upper / fmag)).min())
     assert res.margin_db == pytest.approx(worst, abs=1e-9)
+
+
+def test_unstable_loop_makes_the_prefilter_not_applicable():
+    """P = k/(s+1)^3 with G = 1: k = 20 is above the critical gain 8 (Routh-Hurwitz), so one
+    member's closed loop is unstable; its |T| values admit a prefilter, but the verdict must say
+    "not applicable", never "feasible"."""
+    from trilayer.runtime.qft import closed_loop_stability
+
+    plants = [control.tf([k], [1.0, 3.0, 3.0, 1.0]) for k in (1.0, 20.0)]  # (s+1)^3: critical k = 8
+    G = Controller.from_tf([1.0], [1.0])
+    stab = closed_loop_stability(plants, G)
+    assert list(stab.stable) == [True, False]  # independent: Routh-Hurwitz gives k < 8
+    w = np.geomspace(0.05, 1.0, 40)
+    t = np.array([np.squeeze(control.feedback(p, 1)(1j * w)) for p in plants])
+    ok = design_prefilter(t, w, 0.0 * w + 1e-6, 1e6 + 0.0 * w)
+    assert ok.feasible
+    res = design_prefilter(t, w, 0.0 * w + 1e-6, 1e6 + 0.0 * w, stability=stab)
+    assert not res.feasible and res.message.startswith("not applicable") and "[1]" in res.message
+    with pytest.raises(TypeError, match="stability"):
+        design_prefilter(t, w, 0.0 * w + 1e-6, 1e6 + 0.0 * w, stability=True)

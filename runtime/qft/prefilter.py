@@ -144,6 +144,7 @@ def design_prefilter(
     max_order: int = 4,
     margin_db: float = 0.0,
     maxiter: int = 2000,
+    stability: Any = None,
 ) -> PrefilterResult:
     """Lowest-order prefilter with ``B_L <= |F T_i| <= B_U`` for every member.
 
@@ -164,6 +165,11 @@ def design_prefilter(
         Required worst-case margin in dB.
     maxiter : int
         Nelder-Mead evaluations per start, in [1, 100000].
+    stability : StabilityCheck, optional
+        :func:`~trilayer.runtime.qft.closed_loop_stability` of the loop whose ``closed_loop`` is
+        given (the values alone cannot show an unstable member). When it finds an unstable
+        member the result is never feasible: its message says the prefilter is not applicable
+        and names the unstable members.
 
     Returns
     -------
@@ -182,6 +188,8 @@ def design_prefilter(
     True
     """
     w = np.asarray(omega, dtype=float)
+    if stability is not None and not hasattr(stability, "not_applicable"):
+        raise TypeError(f"stability must be a StabilityCheck (qft.closed_loop_stability), got {type(stability).__name__}")
     lo, hi = prefilter_band(closed_loop, w, lower, upper)
     if dc_gain is not None:
         dc_gain = check_real("dc_gain", dc_gain, nonzero=True)
@@ -257,6 +265,9 @@ def design_prefilter(
     else:
         msg = (f"infeasible up to order {max_order}: best worst-case margin {total:.3g} dB "
                f"(required {margin_db:.3g} dB) at omega = {w[np.argmin(np.minimum(lower_m, upper_m))]:.4g} rad/s")
+    unstable = None if stability is None else stability.not_applicable
+    if unstable is not None:  # |F T_i| of an unstable loop says nothing about its response
+        feasible, msg = False, f"{unstable}; best prefilter on the given values: {msg}"
     dc = float(np.real(best(0.0)))
     return PrefilterResult(best, feasible, best_order, w.copy(), lower_m, upper_m, total, blocking, dc, msg)
 
