@@ -455,7 +455,7 @@ class FamilyEvaluator:
             suspect = ~(eps * self.cond[:, None] * bound <= self._RTOL * np.abs(out))
         if n and np.any(suspect):
             rows, cols = np.nonzero(suspect)
-            per = max(1, self._CHUNK // (n * n))
+            per = max(1, self._CHUNK // (4 * n))  # x (per, n) and the small per-block gathers
             for start in range(0, rows.size, per):  # the selected points, batched
                 r, k = rows[start:start + per], cols[start:start + per]
                 x = self._solve(r, s[r, k])
@@ -476,13 +476,30 @@ class FamilyEvaluator:
             self._blocks = _triangular_blocks(self.a)
         return self._blocks
 
+    @property
+    def _block_data(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """Per block, for all members: its states, the earlier states it reads, its diagonal
+        block ``(m, k, k)``, its coupling to those states ``(m, k, c)`` and its ``B`` rows."""
+        if getattr(self, "_blocks_data", None) is None:
+            pattern = np.any(self.a != 0, axis=0)
+            data = []
+            for blk in self.blocks:
+                inside = np.zeros(pattern.shape[0], bool)
+                inside[blk] = True
+                deps = np.flatnonzero(np.any(pattern[blk], axis=0) & ~inside)
+                data.append((blk, deps, self.a[:, blk[:, None], blk[None, :]],
+                             self.a[:, blk[:, None], deps[None, :]], self.b[:, blk]))
+            self._blocks_data = data
+        return self._blocks_data
+
     def _solve(self, r: np.ndarray, s: np.ndarray) -> np.ndarray:
         """``x = (s_p I - A_{r_p})^-1 B_{r_p}`` for points ``p`` (members ``r``, points ``s``)."""
         x = np.zeros((r.size, self.a.shape[1]), complex)
-        for blk in self.blocks:
-            a_rows = self.a[r[:, None], blk[None, :]]  # (P, k, n): only this block's rows
-            rhs = self.b[r[:, None], blk[None, :]] + np.einsum("pkn,pn->pk", a_rows, x)  # earlier blocks only
-            diag = a_rows[:, :, blk]
+        for blk, deps, diag_all, coup_all, b_all in self._block_data:
+            rhs = b_all[r].astype(complex)
+            if deps.size:  # earlier blocks only (the shared pattern's nonzero columns)
+                rhs += np.einsum("pkc,pc->pk", coup_all[r], x[:, deps])
+            diag = diag_all[r]
             if blk.size == 1:
                 with np.errstate(divide="ignore", invalid="ignore"):
                     x[:, blk] = rhs / (s[:, None] - diag[:, :, 0])
