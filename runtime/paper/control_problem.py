@@ -148,6 +148,30 @@ class ControlProblem:
     output_unit: str
     seed: int
     n_random: int
+    _cache: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def cached(self, key: str, build: Any) -> Any:
+        """``build()`` once per problem under ``key``: design-independent work (the family with
+        its current output, the uncontrolled responses) shared by every design evaluated on
+        this problem in one run.
+
+        Parameters
+        ----------
+        key : str
+            name of the cached value.
+        build : callable
+            no arguments; computes it.
+
+        Returns
+        -------
+        object
+            the value of ``build()`` (computed on the first call only).
+        """
+        if not isinstance(key, str):
+            raise TypeError(f"key must be a str, got {type(key).__name__}")
+        if key not in self._cache:
+            self._cache[key] = build()
+        return self._cache[key]
 
     @property
     def alpha(self) -> float:

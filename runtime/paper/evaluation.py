@@ -212,7 +212,7 @@ def evaluate(prob: ControlProblem, design: Design) -> Evaluation:
         raise TypeError(f"design must be a Design, got {type(design).__name__}")
     t0 = time.perf_counter()
     G, F = design.controller, design.prefilter
-    fam = current_family(prob.family)
+    fam = prob.cached("current_family", lambda: current_family(prob.family))
     loops = closed_loop_family(fam, G, F)
     progress.report(0.0, f"{design.name}: closed-loop stability")
     stability = qft.closed_loop_stability(prob.family, G, F)
@@ -244,8 +244,8 @@ def evaluate(prob: ControlProblem, design: Design) -> Evaluation:
                                  control_effort=responses["step"].control)
     check = qft.DesignCheck(stability, tuple(frequency), step, prob.step_spec, {}, {},
                                  responses)
-    uncontrolled = simulate_family(open_loop(fam), DISTURBANCE_TIME,
-                                   input_disturbance=1.0)
+    uncontrolled = prob.cached("uncontrolled_input_disturbance_step", lambda: simulate_family(
+        open_loop(fam), DISTURBANCE_TIME, input_disturbance=1.0))  # the same for every design
     i = effort.worst_member
     cost = {"G_1e4": float(abs(G.at_omega(1e4))), "G_1e5": float(abs(G.at_omega(1e5))),
             "noise_amplification": float(effort.worst_magnitude[i]),

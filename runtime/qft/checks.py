@@ -224,11 +224,11 @@ class _PlantSource:
                                  f"got shape {probe.shape} for n = 2")
             self.n_members = probe.shape[0]
         else:
-            self.evaluator = FamilyEvaluator(as_state_space_family(plant))
+            self.evaluator = as_state_space_family(plant).evaluator()
 
     def _try_state_space(self, plant: Any) -> bool:
         try:
-            self.evaluator = FamilyEvaluator(as_state_space_family(plant))
+            self.evaluator = as_state_space_family(plant).evaluator()
         except TypeError:  # e.g. the exact (infinite-dimensional) admittance: use .response
             return False
         return True

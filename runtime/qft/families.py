@@ -77,6 +77,7 @@ class StateSpaceFamily:
     b: np.ndarray
     c: np.ndarray
     d: np.ndarray
+    _evaluators: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("a", "b", "c", "d"):
@@ -121,6 +122,25 @@ class StateSpaceFamily:
     def batch_first(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Views of ``(a, b, c, d)`` with the member axis first, e.g. ``a`` as ``(m, n, n)``."""
         return tuple(np.moveaxis(x, -1, 0) for x in (self.a, self.b, self.c, self.d))
+
+    def evaluator(self, output: int = 0) -> "FamilyEvaluator":
+        """The :class:`FamilyEvaluator` of ``output``, built once per family and output (its
+        batched eigen-decomposition is shared by every check of the same family).
+
+        Parameters
+        ----------
+        output : int
+            Output row (0: the controlled output).
+
+        Returns
+        -------
+        FamilyEvaluator
+        """
+        if not (isinstance(output, (int, np.integer)) and 0 <= output < self.n_outputs):
+            raise ValueError(f"output: expected an integer 0 <= output < {self.n_outputs}, got {output!r}")
+        if int(output) not in self._evaluators:
+            self._evaluators[int(output)] = FamilyEvaluator(self, int(output))
+        return self._evaluators[int(output)]
 
     def member(self, index: int) -> control.StateSpace:
         """Member ``index`` as a python-control ``StateSpace`` (all outputs).
@@ -561,7 +581,7 @@ def family_frequency_response(plant: Any, omega: np.ndarray, output: int = 0) ->
     fam = as_state_space_family(plant)
     if not (0 <= output < fam.n_outputs):
         raise ValueError(f"output: expected 0 <= output < {fam.n_outputs}, got {output}")
-    return FamilyEvaluator(fam, output)(check_omega(omega))
+    return fam.evaluator(output)(check_omega(omega))
 
 
 def closed_loop_magnitude(kind: str, plant_response: np.ndarray, controller_response: np.ndarray,
