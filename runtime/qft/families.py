@@ -463,11 +463,13 @@ class FamilyEvaluator:
         s = 1j * (np.broadcast_to(omega, (m,) + omega.shape[-1:]) if omega.ndim == 1 else omega)
         out = np.empty(s.shape, complex)
         bound = np.empty(s.shape)
+        seen = np.any(self.res != 0, axis=0)  # modes with a zero residue in every member add 0
+        res, lam = self.res[:, seen], self.lam[:, seen]
         step = max(1, self._CHUNK // max(1, m * n))
         for start in range(0, s.shape[1], step):  # chunks of frequencies, all members at once
             sk = s[:, start:start + step]
             with np.errstate(divide="ignore", invalid="ignore"):
-                terms = self.res[:, :, None] / (sk[:, None, :] - self.lam[:, :, None])
+                terms = res[:, :, None] / (sk[:, None, :] - lam[:, :, None])
             out[:, start:start + step] = terms.sum(axis=1) + self.d[:, None]
             bound[:, start:start + step] = np.abs(terms).sum(axis=1)
         eps = np.finfo(float).eps
@@ -498,18 +500,23 @@ class FamilyEvaluator:
 
     @property
     def _block_data(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-        """Per block, for all members: its states, the earlier states it reads, its diagonal
-        block ``(m, k, k)``, its coupling to those states ``(m, k, c)`` and its ``B`` rows."""
+        """Per block the output depends on, for all members: its states, the earlier states it
+        reads, its diagonal block ``(m, k, k)``, its coupling to those states ``(m, k, c)`` and
+        its ``B`` rows (the states of the other blocks stay 0: ``C`` is 0 there)."""
         if getattr(self, "_blocks_data", None) is None:
             pattern = np.any(self.a != 0, axis=0)
+            needed = np.any(self.c != 0, axis=0)  # states the output sees, directly or not
             data = []
-            for blk in self.blocks:
+            for blk in self.blocks[::-1]:  # later blocks first: they name what earlier ones feed
+                if not np.any(needed[blk]):
+                    continue  # e.g. the actuator current's states for the displacement output
                 inside = np.zeros(pattern.shape[0], bool)
                 inside[blk] = True
                 deps = np.flatnonzero(np.any(pattern[blk], axis=0) & ~inside)
+                needed[deps] = True
                 data.append((blk, deps, self.a[:, blk[:, None], blk[None, :]],
                              self.a[:, blk[:, None], deps[None, :]], self.b[:, blk]))
-            self._blocks_data = data
+            self._blocks_data = data[::-1]
         return self._blocks_data
 
     def _solve(self, r: np.ndarray, s: np.ndarray) -> np.ndarray:
