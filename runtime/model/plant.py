@@ -198,6 +198,10 @@ class PlantFamily:
     _gain: numpy.ndarray = dataclasses.field(init=False, repr=False)
     _zeros: numpy.ndarray = dataclasses.field(init=False, repr=False)
     _poles: numpy.ndarray = dataclasses.field(init=False, repr=False)
+    #: derived objects built once per family (the QFT toolkit's state-space family of the
+    #: members: :func:`trilayer.runtime.qft.families.as_state_space_family`)
+    _state_space_cache: dict = dataclasses.field(default_factory=dict, init=False, repr=False,
+                                                 compare=False)
 
     def __post_init__(self) -> None:
         _check_units(self.units)

@@ -179,6 +179,11 @@ def as_state_space_family(plant: object) -> StateSpaceFamily:
     """
     if isinstance(plant, StateSpaceFamily):
         return plant
+    cache = getattr(plant, "_state_space_cache", None)  # PlantFamily: converted once per family
+    if isinstance(cache, dict) and callable(getattr(plant, "to_statespace_arrays", None)):
+        if "family" not in cache:
+            cache["family"] = as_state_space_family(tuple(plant.to_statespace_arrays()))
+        return cache["family"]
     if callable(getattr(plant, "to_statespace_arrays", None)):
         # trilayer.runtime.model.plant.PlantFamily: batch last (n, n, m), (n, 1, m), (p, n, m), (p, 1, m)
         plant = tuple(plant.to_statespace_arrays())
