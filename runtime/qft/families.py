@@ -633,12 +633,13 @@ def closed_loop_magnitude(kind: str, plant_response: np.ndarray, controller_resp
         if not np.all(np.isfinite(x)):
             raise ValueError(f"{name}: NaN or inf (a pole on the imaginary axis at a checked frequency?)")
     loop = g * p
+    formula = {"stability": lambda sens: loop * sens, "sensor_noise": lambda sens: loop * sens,
+               "output_disturbance": lambda sens: sens, "input_disturbance": lambda sens: p * sens,
+               "control_effort": lambda sens: g * sens, "tracking": lambda sens: f * loop * sens,
+               "tracking_error": lambda sens: 1.0 - f * loop * sens,
+               "reference_control_effort": lambda sens: f * g * sens}[kind]  # only the one asked for
     with np.errstate(divide="ignore", invalid="ignore"):
-        sens = 1.0 / (1.0 + loop)
-        value = {"stability": loop * sens, "sensor_noise": loop * sens, "output_disturbance": sens,
-                 "input_disturbance": p * sens, "control_effort": g * sens,
-                 "tracking": f * loop * sens, "tracking_error": 1.0 - f * loop * sens,
-                 "reference_control_effort": f * g * sens}[kind]
+        value = formula(1.0 / (1.0 + loop))
     mag = np.abs(value)
     return np.where(np.isnan(mag), np.inf, mag)  # 1 + L == 0 exactly
 
