@@ -466,6 +466,36 @@ def test_block_triangular_families_are_solved_block_by_block():
         np.testing.assert_allclose(got[i], modes / (s + q[i]), rtol=1e-10)
 
 
+
+def test_states_the_output_does_not_see_are_skipped_and_the_response_is_unchanged():
+    # a lag driving one mode (output 0) beside a 3-state chain driven by the input that only
+    # output 1 reads (like the actuator current): output 0 skips that block, and both outputs
+    # equal the closed-form responses, at high frequencies too (the direct-solve path)
+    rng = np.random.default_rng(8)
+    m = 4
+    q, w, zeta = rng.uniform(1.0, 10.0, m), rng.uniform(10.0, 1e3, m), 0.05
+    p1, p2, p3 = rng.uniform(1.0, 50.0, (3, m))
+    A, B, C = np.zeros((6, 6, m)), np.zeros((6, 1, m)), np.zeros((2, 6, m))
+    A[0, 0], B[0, 0] = -q, 1.0
+    A[1, 2], A[2, 1], A[2, 2], A[2, 0] = w, -w, -2 * zeta * w, w
+    C[0, 1] = 1.0
+    A[3, 3], A[4, 4], A[5, 5], A[4, 3], A[5, 4] = -p1, -p2, -p3, 1.0, 1.0  # chain 3 -> 4 -> 5
+    B[3, 0], C[1, 5] = 1.0, 1.0
+    fam = sim.as_state_space_family((A, B, C, np.zeros((2, 1, m))))
+    assert fam.evaluator(0) is fam.evaluator(0) and fam.evaluator(1) is not fam.evaluator(0)
+    used = {tuple(d[0]) for d in fam.evaluator(0)._block_data}
+    assert used == {(0,), (1, 2)}
+    omega = np.logspace(-1, 7, 121)
+    s = 1j * omega
+    for out, expected in ((0, lambda i: w[i] ** 2 / (s ** 2 + 2 * zeta * w[i] * s + w[i] ** 2) / (s + q[i])),
+                          (1, lambda i: 1.0 / ((s + p1[i]) * (s + p2[i]) * (s + p3[i])))):
+        got = an.family_frequency_response(fam, omega, output=out)
+        for i in range(m):
+            np.testing.assert_allclose(got[i], expected(i), rtol=1e-10)
+    with pytest.raises(ValueError, match="output"):
+        fam.evaluator(2)
+
+
 def test_plant_family_objects_prefer_state_space_and_fall_back_to_response():
     members = example1(3)
     arrays = family_arrays(members)
