@@ -304,7 +304,11 @@ def _check_against_python(browser, bset, ctrl: Controller, loop: np.ndarray) -> 
     """Loop, violations and envelopes of the page equal the Python computation for ``ctrl``."""
     assert rel_err(loop, design_loop(ctrl)) < 1e-9
     phase, mag = np.angle(loop, deg=True), 20 * np.log10(np.abs(loop))
-    expected = np.array([b.violation_db(phase[k], mag[k]) for k, b in enumerate(bset.combined)])
+    # the page has the intervals on the phase grid, not the closed forms: its violation is the
+    # grid rule of a Bound built from intervals alone (exact at grid phases, between two the
+    # larger of their distances)
+    grid_rule = [qft.Bound(b.spec, b.phases_deg, b.intervals, b.omega) for b in bset.combined]
+    expected = np.array([b.violation_db(phase[k], mag[k]) for k, b in enumerate(grid_rule)])
     got = np.array([np.inf if v is None else v for v in browser.execute_script("return trilayerShaping.violations()")])
     assert np.array_equal(np.isinf(got), np.isinf(expected))
     assert np.allclose(got[np.isfinite(got)], expected[np.isfinite(expected)], rtol=1e-9, atol=1e-9)

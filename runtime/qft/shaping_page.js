@@ -123,9 +123,9 @@
   }
   function phaseDeg(re, im) { return Math.atan2(im, re) * 180 / Math.PI; }
   function wrap(p) { return (p >= -360 && p <= 0) ? p : (((p % 360) + 360) % 360) - 360; }
-  // Bound.violation_db: distance (dB) to the nearest allowed magnitude; between two neighbouring grid
-  // phases the larger of the two distances; the grid is extended by the wrap-around pair when that gap
-  // is no wider than the widest gap inside it.
+  // Bound.violation_db of a bound given by its intervals on the phase grid (no closed form): distance (dB)
+  // to the nearest allowed magnitude; between two neighbouring grid phases the larger of the two distances;
+  // the grid is extended by the wrap-around pair when that gap is no wider than the widest gap inside it.
   function violationDb(b, phase, mag) {
     if (!(Number.isFinite(phase) && Number.isFinite(mag))) return Infinity;  // |L0| = 0 or inf: no allowed point
     const n = PH.length, nint = b.nint;

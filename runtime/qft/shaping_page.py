@@ -16,8 +16,13 @@ responses of the members on a frequency grid and the nominal plant at the grid a
 frequencies. The JavaScript evaluates the controller exactly as :class:`Controller` does: the
 same elements (``Gain``, ``Integrator``, ``Differentiator``, ``RealZero``, ``RealPole``,
 ``ComplexZero``, ``ComplexPole``) with the same parameters and the same Bode-form factors,
-multiplied in element order; the violation is :meth:`Bound.violation_db
-<trilayer.runtime.qft.horowitz.Bound.violation_db>`'s rule. ``LeadLag``, ``Notch`` and
+multiplied in element order. The violation is :meth:`Bound.violation_db
+<trilayer.runtime.qft.horowitz.Bound.violation_db>` of the bound's intervals on its phase grid
+(a ``Bound`` without its closed form: exact at grid phases, between two the larger of their
+distances). Python's bounds also carry the closed form, exact at any phase; between grid phases
+the two can differ (measured on the paper's problem with Eq. (40), 2 deg grid: the same 39 of
+120 design frequencies violated, the amounts up to 1.2 dB apart), so check the exported
+controller in Python (``Bound.violation_db``, ``check_design``). ``LeadLag``, ``Notch`` and
 ``SecondOrder`` elements are split into their real or complex zero and pole (same response) and
 the gains merged into one leading ``Gain`` (:func:`editable_controller`).
 
