@@ -358,6 +358,24 @@ def test_every_element_kind_and_sign_evaluates_as_in_python(browser, bset, tmp_p
     _check_against_python(browser, bset, ctrl, loop)
 
 
+def test_general_spec_panels_equal_python(browser, bset, tmp_path):
+    """GeneralSpec panels |(A + B L)/(C + D L)|: a frequency-dependent coefficient (tracking error
+    with F) and a plant-dependent one (|P/(1+L)| written generally): min/max as spec.value."""
+    general = (qft.tracking_error(0.3, band=(0.0, 1.0), prefilter=PREFILTER),
+               qft.general_spec(0.5, lambda w, p: p, 0.0, 1.0, 1.0, band=(0.0, 20.0), name="P S, general"))
+    path = write_shaping_page(tmp_path / "general.html", plants(GRID), GRID, bset, CONTROLLER, nominal=nominal,
+                              specs=general)
+    _open(browser, path)
+    envs = browser.execute_script("return trilayerShaping.envelopes()")
+    assert [e["key"] for e in envs] == ["general", "general"]
+    p = plants(GRID)
+    loop = CONTROLLER.at_omega(GRID)[None, :] * p
+    for env, spec in zip(envs, general):
+        mag = spec.value(GRID[None, :], p, loop)
+        assert np.allclose(env["max"], mag.max(axis=0), rtol=1e-9, atol=0), spec.label
+        assert np.allclose(env["min"], mag.min(axis=0), rtol=1e-9, atol=0), spec.label
+
+
 def test_dragging_a_real_pole_moves_its_frequency_and_the_loop(browser, page, bset):
     _open(browser, page)
     i = _index(browser, "RealPole")

@@ -23,6 +23,9 @@
   const FUNCS = D.functions.map(function (f) {
     return { key: f.key, formula: f.formula, unit: f.unit, labels: f.labels,
       limits: f.limits.map(function (l) { return { label: l.label, db: f64(l.db) }; }),
+      coef: f.coefficients ? ["a", "b", "c", "d"].map(function (n) {
+        const c = f.coefficients[n]; return { rows: c.rows, re: f64(c.re), im: f64(c.im) };
+      }) : null,
       Fr: f.prefilter ? f64(f.prefilter.re) : null, Fi: f.prefilter ? f64(f.prefilter.im) : null };
   });
   const PXD = D.pxPerDecade;
@@ -175,6 +178,12 @@
             case "PS": v = cmul(pr, pi, s[0], s[1]); break;
             case "GS": v = cmul(Gr[k], Gi[k], s[0], s[1]); break;
             case "FT": { const t = cmul(l[0], l[1], s[0], s[1]); v = cmul(f.Fr[k], f.Fi[k], t[0], t[1]); break; }
+            case "general": {  // |(A + B L)/(C + D L)|, coefficients per member or shared (one row)
+              const c = f.coef.map(function (x) { const j = x.rows === 1 ? k : o + k; return [x.re[j], x.im[j]]; });
+              const bl = cmul(c[1][0], c[1][1], l[0], l[1]), dl = cmul(c[3][0], c[3][1], l[0], l[1]);
+              v = cdiv(c[0][0] + bl[0], c[0][1] + bl[1], c[2][0] + dl[0], c[2][1] + dl[1]);
+              break;
+            }
           }
           let a = Math.hypot(v[0], v[1]);
           if (Number.isNaN(a)) a = Infinity;  // 1 + L = 0 exactly
@@ -560,8 +569,8 @@
   const EW = 440, EH = 260, EM = { l: 58, r: 12, t: 24, b: 40 };
   const lw0 = Math.log10(W[0]), lw1 = Math.log10(W[nW - 1]);
   const ex = function (w) { return EM.l + (Math.log10(w) - lw0) / (lw1 - lw0) * (EW - EM.l - EM.r); };
-  const panels = FUNCS.map(function (f) {
-    const s = el("svg", { width: EW, height: EH, id: "envelope-" + f.key, role: "img",
+  const panels = FUNCS.map(function (f, n) {
+    const s = el("svg", { width: EW, height: EH, id: "envelope-" + f.key + (f.key === "general" ? "-" + n : ""), role: "img",
       "aria-label": "min and max of " + f.formula + " over the family" });
     envBox.appendChild(s);
     return { svg: s, g: el("g", {}, s), f: f };

@@ -6,7 +6,8 @@ nominal loop ``L0 = G P0`` with the design frequencies marked, and the controlle
 handles to drag (gain, real and complex poles and zeros; elements are added and deleted with
 buttons or keys). While dragging, the page recomputes the loop, the bound violation at every
 design frequency and the min/max over the family of the spec'd closed-loop magnitudes
-(``|L/(1+L)|``, ``|1/(1+L)|``, ``|P/(1+L)|``, ``|G/(1+L)|``, ``|F L/(1+L)|``). "Export" gives the
+(``|L/(1+L)|``, ``|1/(1+L)|``, ``|P/(1+L)|``, ``|G/(1+L)|``, ``|F L/(1+L)|``, and the general
+``|(A + B L)/(C + D L)|`` of a :class:`~trilayer.runtime.qft.specs.GeneralSpec`). "Export" gives the
 controller as JSON that :meth:`Controller.from_json <trilayer.runtime.qft.controller.Controller.from_json>`
 loads and as a python-control ``control.zpk`` expression.
 
@@ -58,7 +59,7 @@ from .controller import Controller
 from .elements import (ComplexPole, ComplexZero, Differentiator, Gain, Integrator, LeadLag, Notch, RealPole,
                        RealZero, SecondOrder)
 from .horowitz import Bound, BoundSet
-from .specs import FORMULA, ClosedLoopSpec, TrackingSpec
+from .specs import FORMULA, ClosedLoopSpec, GeneralSpec, TrackingSpec
 from .validation import check_omega, complex_array, nominal_response, short_repr
 
 __all__ = ["SHAPING_PX_PER_DECADE", "editable_controller", "bound_curves", "shaping_page_data",
@@ -163,14 +164,33 @@ def _db(x: np.ndarray) -> np.ndarray:
         return 20.0 * np.log10(x)
 
 
-def _functions(specs: Sequence[Any], prefilter: Controller | None, omega: np.ndarray,
+def _coefficients(spec: GeneralSpec, omega: np.ndarray, plants: np.ndarray) -> dict[str, Any]:
+    """``A, B, C, D`` of a general spec on the grid: one row when it is the same for every member."""
+    out: dict[str, Any] = {}
+    for name, value in zip("abcd", spec.coefficients(omega[None, :], plants)):
+        full = np.broadcast_to(value, plants.shape)
+        same = bool(np.all(full == full[:1]))
+        out[name] = {"rows": 1 if same else int(plants.shape[0]), **_c64(full[0] if same else full)}
+    return out
+
+
+def _functions(specs: Sequence[Any], prefilter: Controller | None, omega: np.ndarray, plants: np.ndarray,
                plant_unit: str, controller_unit: str) -> list[dict[str, Any]]:
-    """One closed-loop panel per spec kind (weights in dB on ``omega``, NaN outside the band)."""
+    """One closed-loop panel per spec kind, one per general spec (weights in dB on ``omega``, NaN
+    outside the band)."""
     unit = {"T": "", "S": "", "PS": plant_unit, "GS": controller_unit, "FT": ""}
     panels: dict[str, dict[str, Any]] = {}
     for i, spec in enumerate(specs):
-        if not isinstance(spec, (ClosedLoopSpec, TrackingSpec)):
-            raise TypeError(f"specs[{i}] must be a ClosedLoopSpec or TrackingSpec, got {type(spec).__name__}")
+        if not isinstance(spec, (ClosedLoopSpec, TrackingSpec, GeneralSpec)):
+            raise TypeError(f"specs[{i}] must be a ClosedLoopSpec, TrackingSpec or GeneralSpec, "
+                            f"got {type(spec).__name__}")
+        if isinstance(spec, GeneralSpec):
+            panels[f"general-{i}"] = {"key": "general", "formula": FORMULA[spec.kind], "unit": "",
+                                      "labels": [spec.label], "coefficients": _coefficients(spec, omega, plants),
+                                      "limits": [{"label": f"W ({spec.label})",
+                                                  "db": _b64(np.where(spec.active(omega), _db(spec.weight(omega)),
+                                                                      np.nan))}]}
+            continue
         key = _FUNCTION[spec.kind]
         if key == "FT" and prefilter is None:
             continue  # tracking needs F: without one the page shows |T| only
@@ -217,9 +237,11 @@ def shaping_page_data(plants: Any, omega: Any, bounds: BoundSet, controller: Con
     nominal : control.LTI or callable
         The nominal plant ``P0``: a SISO system or a vectorised ``omega -> P0(j omega)``
         (evaluated on ``omega`` and at the design frequencies).
-    specs : sequence of ClosedLoopSpec or TrackingSpec
-        The specifications whose closed-loop functions and limits the page plots (a
-        ``TrackingSpec`` only with ``prefilter``). None: ``|L/(1+L)|`` alone.
+    specs : sequence of ClosedLoopSpec, TrackingSpec or GeneralSpec
+        The specifications whose closed-loop functions and limits the page plots (one panel
+        per closed-loop kind, one per general spec ``|(A + B L)/(C + D L)|`` with its
+        coefficients on the grid; a ``TrackingSpec`` only with ``prefilter``). None:
+        ``|L/(1+L)|`` alone.
     prefilter : Controller, optional
         The prefilter ``F`` of the tracking panel (not shaped on the page).
     title : str
@@ -260,7 +282,7 @@ def shaping_page_data(plants: Any, omega: Any, bounds: BoundSet, controller: Con
             "plants": {"n": int(p.shape[0]), **_c64(p)},
             "design": {"omega": _b64(wd), "nominal": _c64(p0d)}, "phases": _b64(phases),
             "bounds": bound_list, "shown": _default_shown(wd),
-            "functions": _functions(tuple(specs), prefilter, w, str(plant_unit), str(controller_unit)),
+            "functions": _functions(tuple(specs), prefilter, w, p, str(plant_unit), str(controller_unit)),
             "controller": json.loads(ctrl.to_json())}
 
 
@@ -285,7 +307,7 @@ def shaping_page_html(plants: Any, omega: Any, bounds: BoundSet, controller: Con
         The initial controller.
     nominal : control.LTI or callable
         The nominal plant ``P0`` (system or ``omega -> P0(j omega)``).
-    specs : sequence of ClosedLoopSpec or TrackingSpec
+    specs : sequence of ClosedLoopSpec, TrackingSpec or GeneralSpec
         Specifications whose closed-loop functions and limits are plotted.
     prefilter : Controller, optional
         Prefilter ``F`` for the tracking panel.
