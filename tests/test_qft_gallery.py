@@ -25,15 +25,15 @@ def designs():
 
 def _design(designs, name):
     if name not in designs:
-        designs[name] = gallery.design(gallery.problem(name))
+        designs[name] = gallery.gallery_design(gallery.gallery_problem(name))
     return designs[name]
 
 
-@pytest.mark.parametrize("name", sorted(gallery.PROBLEMS))
+@pytest.mark.parametrize("name", sorted(gallery.GALLERY))
 def test_gallery_problem_is_solved_with_default_settings_and_verified_densely(designs, name):
     d = _design(designs, name)
     res = d.result
-    check = gallery.verify(d.problem, res.controller)
+    check = gallery.gallery_verify(d.problem, res.controller)
     # the verdict is a guarantee: feasible designs pass the brute force; here every problem of
     # the gallery is feasible with the defaults
     assert res.feasible, res.message
@@ -51,12 +51,12 @@ def test_gallery_problem_is_solved_with_default_settings_and_verified_densely(de
 def test_toolbox_example1_compared_with_the_published_hand_design(designs):
     d = _design(designs, "toolbox_ex1")
     hand = d.problem.published
-    check_hand = gallery.verify(d.problem, hand)
+    check_hand = gallery.gallery_verify(d.problem, hand)
     assert check_hand.passed  # the quoted hand design meets the specs as well
     # the automatic design meets the same specs; its order and high-frequency gain are reported
     # (the hand design is first order; the automatic one has an integrator and more roll-off)
     auto = d.result.controller
-    assert gallery.verify(d.problem, auto).passed
+    assert gallery.gallery_verify(d.problem, auto).passed
     assert auto.poles.size >= hand.poles.size
     assert math.isfinite(auto.high_frequency_gain) and auto.high_frequency_gain > 0
 

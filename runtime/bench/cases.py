@@ -506,9 +506,9 @@ def _gallery_case(name: str) -> Callable[[bool, int], CaseResult]:
     def run(quick: bool, repeats: int) -> CaseResult:
         from trilayer.runtime.qft import gallery
 
-        prob = gallery.problem(name)
-        timing, d = measure(lambda: gallery.design(prob), 1 if quick else repeats)
-        check = gallery.verify(prob, d.result.controller, n_random=200 if quick else 2000)
+        prob = gallery.gallery_problem(name)
+        timing, d = measure(lambda: gallery.gallery_design(prob), 1 if quick else repeats)
+        check = gallery.gallery_verify(prob, d.result.controller, n_random=200 if quick else 2000)
         excess = max(max(check.worst.values()) - 1.0, 0.0) + check.unstable_members
         if not d.result.feasible:
             excess = max(excess, 1.0)  # an infeasible verdict counts as a failed case
@@ -518,8 +518,8 @@ def _gallery_case(name: str) -> Callable[[bool, int], CaseResult]:
             metric="max(worst |f(L)|/W - 1, 0) over the brute-force dense check + unstable members "
                    "(1 if shape_loop says infeasible)",
             budget_s=GALLERY_BUDGET_S,
-            note=f"{prob.title}: qft.gallery.design (grid templates, bounds, iterate_loop_shaping with "
-                 f"default settings), checked by qft.gallery.verify on {check.n_members} members x "
+            note=f"budget in CPU seconds (the package row's CPU column). {prob.title}: qft.gallery_design (grid templates, bounds, iterate_loop_shaping with "
+                 f"default settings), checked by qft.gallery_verify on {check.n_members} members x "
                  f"{check.n_omega} frequencies ({check.method}); controller order "
                  f"{d.result.controller.poles.size}, high-frequency gain "
                  f"{d.result.controller.high_frequency_gain:.3g}")

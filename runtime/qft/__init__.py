@@ -17,12 +17,14 @@ module              concept
 ``families``        state-space plant families, closed-loop families, frequency responses
 ``delay``           plant families with transport delays, Pade approximants
 ``stability``       closed-loop stability of a family or a nominal plant
+``merit``           the loop shaper's vectorised merit and stability barrier
 ``loopshape``       automatic loop shaping (:func:`shape_loop`)
 ``iteration``       shape, check densely, add failing frequencies, reshape
 ``prefilter``       automatic prefilter design
 ``simulation``      batched time simulation and step metrics
 ``checks``          dense checks of a finished design (:func:`check_design`)
 ``plots``           Nichols charts and family plots
+``gallery``         textbook QFT problems, solved and verified by brute force
 ==================  =====================================================================
 
 Flow: templates -> specs -> bounds -> shape_loop (iterate_loop_shaping) -> design_prefilter ->
@@ -40,17 +42,19 @@ from .realisation import *  # noqa: F401,F403
 from .families import *  # noqa: F401,F403
 from .delay import *  # noqa: F401,F403
 from .stability import *  # noqa: F401,F403
+from .merit import *  # noqa: F401,F403
 from .loopshape import *  # noqa: F401,F403
 from .iteration import *  # noqa: F401,F403
 from .prefilter import *  # noqa: F401,F403
 from .simulation import *  # noqa: F401,F403
 from .checks import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
-from . import (checks, controller, delay, elements, families, horowitz, interval, iteration, loopshape, plots, prefilter,
+from .gallery import *  # noqa: F401,F403
+from . import (checks, controller, delay, gallery, merit, elements, families, horowitz, interval, iteration, loopshape, plots, prefilter,
                realisation, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
 MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay, stability,
-           loopshape, iteration, prefilter, simulation, checks, plots)
+           merit, loopshape, iteration, prefilter, simulation, checks, plots, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]

@@ -3,15 +3,15 @@
 Each :class:`GalleryProblem` is a plant family (a vectorised evaluator over parameter arrays,
 the parameter box and the nominal member), closed-loop specifications, design frequencies and,
 where one exists in a source that could be checked, a published controller.
-:func:`design` runs the package's workflow with its default settings (grid templates,
+:func:`gallery_design` runs the package's workflow with its default settings (grid templates,
 :func:`~trilayer.runtime.qft.horowitz.bounds`, :func:`~trilayer.runtime.qft.loopshape.shape_loop`
 with the plant-aware :func:`~trilayer.runtime.qft.loopshape.default_structure`);
-:func:`verify` checks a controller without any of the package's bound or stability code: the
+:func:`gallery_verify` checks a controller without any of the package's bound or stability code: the
 closed-loop magnitudes of thousands of members (vertices and random interior members) on a
 fine frequency grid, and every member's closed-loop poles (roots of ``den_P den_G + num_P
 num_G``) or, for a plant with a delay, its Nyquist count on a fine grid.
 
-The problems (:data:`PROBLEMS`):
+The problems (:data:`GALLERY`):
 
 ================  ==========================================================================
 name              plant family
@@ -55,8 +55,8 @@ from .iteration import iterate_loop_shaping
 from .loopshape import LoopShapeResult
 from .specs import output_disturbance, robust_stability
 
-__all__ = ["GalleryProblem", "GalleryDesign", "Verification", "PROBLEMS", "problem", "design", "verify",
-           "members"]
+__all__ = ["GalleryProblem", "GalleryDesign", "Verification", "GALLERY", "gallery_problem", "gallery_design",
+           "gallery_verify", "gallery_members"]
 
 Params = Mapping[str, np.ndarray]
 
@@ -68,7 +68,7 @@ class GalleryProblem:
     Attributes
     ----------
     name : str
-        Key in :data:`PROBLEMS`.
+        Key in :data:`GALLERY`.
     title : str
         One line.
     reference : str
@@ -174,7 +174,7 @@ def _grid(*parts: np.ndarray) -> np.ndarray:
     return np.unique(np.concatenate(parts))
 
 
-PROBLEMS: dict[str, GalleryProblem] = {p.name: p for p in (
+GALLERY: dict[str, GalleryProblem] = {p.name: p for p in (
     GalleryProblem(
         "horowitz_sidi", "Horowitz-Sidi: k a / (s (s + a))",
         "I. Horowitz, M. Sidi, Synthesis of feedback systems with large plant ignorance for "
@@ -243,24 +243,24 @@ PROBLEMS: dict[str, GalleryProblem] = {p.name: p for p in (
 )}
 
 
-def problem(name: str) -> GalleryProblem:
+def gallery_problem(name: str) -> GalleryProblem:
     """A gallery problem by name.
 
     Parameters
     ----------
     name : str
-        A key of :data:`PROBLEMS`.
+        A key of :data:`GALLERY`.
 
     Returns
     -------
     GalleryProblem
     """
-    if name not in PROBLEMS:
-        raise ValueError(f"name must be one of {sorted(PROBLEMS)}, got {name!r}")
-    return PROBLEMS[name]
+    if name not in GALLERY:
+        raise ValueError(f"name must be one of {sorted(GALLERY)}, got {name!r}")
+    return GALLERY[name]
 
 
-def members(prob: GalleryProblem, n_random: int = 2000, seed: int = 1, n_grid: int = 0) -> dict[str, np.ndarray]:
+def gallery_members(prob: GalleryProblem, n_random: int = 2000, seed: int = 1, n_grid: int = 0) -> dict[str, np.ndarray]:
     """Members of the family: every vertex of the parameter box, ``n_grid`` points per parameter
     on a grid (``0``: none) and ``n_random`` uniform interior members.
 
@@ -316,7 +316,7 @@ class GalleryDesign:
     cpu_s: float
 
 
-def design(prob: GalleryProblem, *, n_grid: int = 5, phase_step: float = 2.0, max_rounds: int = 3,
+def gallery_design(prob: GalleryProblem, *, n_grid: int = 5, phase_step: float = 2.0, max_rounds: int = 3,
            seed: int = 3, **shape_kw: Any) -> GalleryDesign:
     """Solve a gallery problem with the package's defaults: grid templates (``n_grid`` per
     parameter), bounds of every spec, then
@@ -334,7 +334,7 @@ def design(prob: GalleryProblem, *, n_grid: int = 5, phase_step: float = 2.0, ma
     max_rounds : int
         Loop-shaping rounds.
     seed : int
-        Seed of the check members (not those of :func:`verify`).
+        Seed of the check members (not those of :func:`gallery_verify`).
     **shape_kw
         Passed to :func:`~trilayer.runtime.qft.iteration.iterate_loop_shaping`.
 
@@ -343,12 +343,12 @@ def design(prob: GalleryProblem, *, n_grid: int = 5, phase_step: float = 2.0, ma
     GalleryDesign
     """
     t0 = time.process_time()
-    tpl_members = members(prob, n_random=0, n_grid=n_grid)
+    tpl_members = gallery_members(prob, n_random=0, n_grid=n_grid)
     templates = prob.response(tpl_members, prob.omega)
     nominal = prob.nominal_plant()
     phases = np.arange(-360.0, 0.0 + 1e-9, phase_step)
     bset = _bounds(templates, nominal, prob.specs, prob.omega, phases)
-    check = members(prob, n_random=300, seed=seed)
+    check = gallery_members(prob, n_random=300, seed=seed)
     family = lambda w: prob.response(check, np.ravel(w))  # noqa: E731
     kw: dict[str, Any] = {}
     if prob.delay is not None:
@@ -436,7 +436,7 @@ def _nyquist_unstable(prob: GalleryProblem, params: Params, g: Controller, w: np
     return (n_cw + p_rhp) != 0
 
 
-def verify(prob: GalleryProblem, controller: Controller, *, n_random: int = 2000, seed: int = 7,
+def gallery_verify(prob: GalleryProblem, controller: Controller, *, n_random: int = 2000, seed: int = 7,
            n_omega: int = 4000) -> Verification:
     """Brute-force check of ``controller`` on ``prob``, independent of the bound code: every
     vertex and ``n_random`` random members, ``n_omega`` log-spaced frequencies (four decades
@@ -459,7 +459,7 @@ def verify(prob: GalleryProblem, controller: Controller, *, n_random: int = 2000
     -------
     Verification
     """
-    p = members(prob, n_random=n_random, seed=seed)
+    p = gallery_members(prob, n_random=n_random, seed=seed)
     lo, hi = float(prob.omega.min()) / 1e4, float(prob.omega.max()) * 1e4
     corners = np.abs(np.concatenate([controller.zeros, controller.poles]))
     corners = corners[corners > 0]
