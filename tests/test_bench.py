@@ -20,6 +20,7 @@ from trilayer.runtime import bench, cli
 STATED_TOLERANCE = {
     "family_response": 1e-10,     # response() vs python-control evaluation of the same member
     "bounds": 0.25,               # dB: within the 0.25 dB Nichols grid step
+    "tracking_bound": 1e-9,       # dB: the bound edges vs the every-pair union (identical in practice)
     "closed_loop_simulation": 1e-6,  # of the signal amplitude
     # the paper's loop: Eq. (40) has G(inf)/G(0) ~ 1e11, so every double-precision state-space
     # simulation of it is off by ~1e-5 of the amplitude (exact mpmath step of one member: batched
@@ -28,6 +29,7 @@ STATED_TOLERANCE = {
     "element_matrices": 1e-12,    # same closed forms, two evaluators
     "derive_wall_time": 0.0,      # regenerated files identical to generated/
     "fem_eigen": 1e-8,            # natural frequencies, batched vs scipy.linalg.eigh
+    "verify_throughput": 1e-5,    # worst |T| vs python-control (Eq. 40 spans 13 decades)
     # QFT gallery designs: no spec exceeded on the brute-force check, no unstable member
     **{f"gallery_{n}": 0.0 for n in ("horowitz_sidi", "toolbox_ex1", "flexible", "unstable",
                                      "nonminimum_phase", "delay", "interval")},

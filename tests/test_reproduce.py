@@ -1,4 +1,4 @@
-"""``trilayer reproduce``: one quick run shared by the module, every artefact checked.
+"""``trilayer reproduce``: one run shared by the module, every artefact checked.
 
 References are independent of the report code where possible: the printed tables are compared
 with the package's own transcriptions (``tables.TABLE2_PRINTED``, ``tables.TABLE4_PRINTED``), the
@@ -35,7 +35,7 @@ TABLES = {"table2", "table2_identification", "table4", "table4_pattern", "table5
           "eq11", "series_convergence", "fem_convergence", "errata", "parameters", "specifications",
           "designs", "design_comparison", "cost_of_feedback", "distributed_check", "test_signals"}
 DESIGN_KEYS = {"output_unit", "alpha", "tip_mass_range_kg", "disturbance_band_rad_s", "controller",
-               "prefilter", "checks"}
+               "prefilter", "checks", "distributed"}
 
 
 def _run(argv: list[str]) -> tuple[int, str, str]:
@@ -48,7 +48,7 @@ def _run(argv: list[str]) -> tuple[int, str, str]:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("reproduce") / "report"
-    code, stdout, stderr = _run(["reproduce", "--quick", "--out", str(folder)])
+    code, stdout, stderr = _run(["reproduce", "--out", str(folder)])
     return {"code": code, "stdout": stdout, "stderr": stderr, "out": folder}
 
 
@@ -60,7 +60,9 @@ def _read_csv(path: pathlib.Path) -> list[dict[str, str]]:
     assert body, f"{path.name}: no rows"
     for i, row in enumerate(body):
         assert len(row) == len(header), f"{path.name}: row {i} has {len(row)} cells, header {len(header)}"
-    return [dict(zip(header, row)) for row in body]
+    # a header is "name (unit)" where the column has a unit: look columns up by name
+    names = [h.split(" (")[0] for h in header]
+    return [dict(zip(names, row)) for row in body]
 
 
 def _tree_digest(folder: pathlib.Path) -> dict[str, str]:
@@ -174,7 +176,7 @@ def test_bad_params_give_one_error_line_and_leave_the_report(previous, tmp_path,
     if content is not None:
         path.write_text(content, encoding="utf-8")
     before = _tree_digest(previous)
-    code, stdout, stderr = _run(["reproduce", "--quick", "--out", str(previous), "--params", str(path)])
+    code, stdout, stderr = _run(["reproduce", "--out", str(previous), "--params", str(path)])
     assert code == 2
     lines = stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("trilayer reproduce: error: ")
@@ -187,7 +189,7 @@ def test_out_that_is_not_a_report_is_refused(tmp_path):
     folder = tmp_path / "precious"
     folder.mkdir()
     (folder / "notes.txt").write_text("keep me", encoding="utf-8")
-    code, stdout, stderr = _run(["reproduce", "--quick", "--out", str(folder)])
+    code, stdout, stderr = _run(["reproduce", "--out", str(folder)])
     assert code == 2 and len(stderr.splitlines()) == 1 and "not written by trilayer" in stderr
     assert (folder / "notes.txt").read_text(encoding="utf-8") == "keep me"
 
@@ -214,7 +216,7 @@ def _zpk(block: dict) -> control.TransferFunction:
 
 def test_design_json_schema_and_controller(run):
     design = json.loads((run["out"] / "design.json").read_text(encoding="utf-8"))
-    assert set(design) == DESIGN_KEYS
+    assert set(design) >= DESIGN_KEYS  # other entries: "buildable", "frontier" (issue 13), ...
     assert design["output_unit"] == "mm"
     assert design["alpha"] == params.paper().alpha
     assert design["tip_mass_range_kg"] == [0.0, 30e-6]
@@ -233,6 +235,34 @@ def test_design_json_schema_and_controller(run):
         assert abs(G(1j * omega)) == pytest.approx(float(costs[key]["automatic"]), rel=1e-9)
 
 
+def test_design_json_distributed_entry(run):
+    """Issue 15: the design on the distributed-parameter family, verified on >= 500 members."""
+    block = json.loads((run["out"] / "design.json").read_text(encoding="utf-8"))["distributed"]
+    assert {"parameter_box", "controller", "prefilter", "checks"} <= set(block)
+    assert block["n_members"] >= 500
+    assert {"robust_stability", "output_disturbance", "input_disturbance", "closed_loop_stability",
+            "step_overshoot", "step_settling_time"} <= set(block["checks"])
+    G, F = _zpk(block["controller"]), _zpk(block["prefilter"])
+    assert abs(F(0)) == pytest.approx(1.0, rel=1e-6)
+    assert (run["out"] / "tables" / "dps_design_comparison.csv").is_file()
+
+
+def test_buildable_and_frontier_in_design_json_and_report(run):
+    design = json.loads((run["out"] / "design.json").read_text(encoding="utf-8"))
+    built = design["buildable"]
+    assert built["buildable"] is True and all(c["passed"] for c in built["hardware_checks"].values())
+    G = _zpk(built["controller"])
+    assert abs(G(1e5j)) == pytest.approx(built["achieved"]["G_1e5"], rel=1e-9)
+    assert design["hardware_verdicts"] == {"paper": False, "automatic": False, "buildable": True}
+    assert design["frontier"] and all(set(p) >= {"band_rad_s", "noise_amplification", "hf_gain", "feasible"}
+                                      for p in design["frontier"])
+    assert (run["out"] / "figures" / "buildable_frontier.png").is_file()
+    page = (run["out"] / "report.html").read_text(encoding="utf-8")
+    glance = page[page.index(">At a glance</h2>"):page.index(">Model</h2>")]
+    assert "V per um of sensor noise" in glance and "NOT BUILDABLE" in glance
+    assert "tracking-frequency figure marks worst member" in glance  # every FAIL marker explained
+
+
 def test_design_comparison_is_consistent_with_design_json(run):
     design = json.loads((run["out"] / "design.json").read_text(encoding="utf-8"))
     rows = {r["spec"]: r for r in _read_csv(run["out"] / "tables" / "design_comparison.csv")}
@@ -242,7 +272,7 @@ def test_design_comparison_is_consistent_with_design_json(run):
         assert rows[spec]["automatic"] == (repr(achieved) if isinstance(achieved, float) else achieved)
         assert rows[spec]["paper passed"] in ("True", "False")
     page = (run["out"] / "report.html").read_text(encoding="utf-8")
-    assert f"{reproduce.QUICK_N_RANDOM} random interior members" in page
+    assert f"{reproduce.FULL_N_RANDOM} random interior members" in page
     assert f"alpha = {params.paper().alpha:g} m^3/C" in page
 
 
@@ -270,10 +300,37 @@ def test_series_convergence_rows():
     assert 0.5 * first < rows[0]["slowest_pole_rad_s"] < first
 
 
-def test_quick_says_first_that_it_is_a_reduced_sampling_and_still_designs_feasibly(run):
+def test_the_automatic_design_meets_every_spec_and_each_stage_reports_its_cpu_time(run):
     stages = [line for line in run["stdout"].splitlines()
               if re.match(r"trilayer reproduce: \[\d+/\d+\] ", line)]
-    assert "reduced sampling" in stages[0], stages[0]
+    assert all(re.search(r"previous stage \d+\.\d CPU-s\)$", line) for line in stages[1:]), stages
+    assert re.search(r"\d+\.\d CPU-s in all \(control: plant family \d", run["stdout"].splitlines()[-1])
     rows = {r["spec"]: r for r in _read_csv(run["out"] / "tables" / "design_comparison.csv")}
     failed = {k: r["automatic"] for k, r in rows.items() if r["automatic passed"] != "True"}
     assert not failed, failed
+
+
+def test_published_notebooks_read_this_runs_design(monkeypatch):
+    # reproduce --notebooks hands its automatic design to the qft_actuator notebook
+    # (TRILAYER_DESIGN_JSON) instead of letting it design again
+    import os
+    import types
+
+    from trilayer.runtime.report import notebooks
+    from trilayer.runtime.report.html import Report
+
+    seen = {}
+
+    def fake_render(progress=None):
+        seen["design"] = actuator_control.load_design(os.environ["TRILAYER_DESIGN_JSON"])
+        return []
+
+    monkeypatch.setattr(notebooks, "render", fake_render)
+    monkeypatch.setattr(notebooks, "notebooks_section", lambda report, pages: None)
+    monkeypatch.delenv("TRILAYER_DESIGN_JSON", raising=False)
+    paper = actuator_control.paper_design()
+    reproduce._notebooks_section(Report("x"), types.SimpleNamespace(designs={"automatic": paper}))
+    omega = np.logspace(-1, 5, 50)
+    for got, want in ((seen["design"].controller, paper.controller), (seen["design"].prefilter, paper.prefilter)):
+        np.testing.assert_allclose(got.at_omega(omega), want.at_omega(omega), rtol=1e-10)
+    assert "TRILAYER_DESIGN_JSON" not in os.environ

@@ -9,7 +9,7 @@ module              concept
 ``validation``      argument checks, weight magnitudes, nominal-plant values
 ``interval``        interval transfer functions (exact value sets)
 ``templates``       templates: value sets of a plant family at chosen frequencies
-``specs``           the one spec model (closed-loop, tracking, step) and tolerance models
+``specs``           the one spec model (closed-loop, tracking, general, step) and tolerance models
 ``horowitz``        Horowitz bounds on the nominal open loop (:func:`bounds`, :func:`bound`)
 ``elements``        controller elements (gain, poles, zeros, lead-lag, notch, ...)
 ``controller``      the factored :class:`Controller` (a python-control citizen)
@@ -23,7 +23,12 @@ module              concept
 ``prefilter``       automatic prefilter design
 ``simulation``      batched time simulation and step metrics
 ``checks``          dense checks of a finished design (:func:`check_design`)
+``enclosures``      outward-rounded interval, rectangle and polar-sector enclosures
+``certify``         certified verification over a parameter box (:func:`certify_specs`)
+``hardware_specs``  specs from hardware limits: noise effort, unmodelled dynamics
+``cancellation``    the rule against cancelling lightly damped plant poles
 ``plots``           Nichols charts and family plots
+``shaping_page``    the interactive loop-shaping page (HTML text; ``trilayer shape``)
 ``gallery``         textbook QFT problems, solved and verified by brute force
 ==================  =====================================================================
 
@@ -48,13 +53,20 @@ from .iteration import *  # noqa: F401,F403
 from .prefilter import *  # noqa: F401,F403
 from .simulation import *  # noqa: F401,F403
 from .checks import *  # noqa: F401,F403
+from .enclosures import *  # noqa: F401,F403
+from .certify import *  # noqa: F401,F403
+from .hardware_specs import *  # noqa: F401,F403
+from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
+from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (checks, controller, delay, gallery, merit, elements, families, horowitz, interval, iteration, loopshape, plots, prefilter,
-               realisation, simulation, specs, stability, templates, validation)
+from . import (cancellation, certify, checks, controller, delay, elements, enclosures, families, gallery,
+               hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
+               shaping_page, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
-MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay, stability,
-           merit, loopshape, iteration, prefilter, simulation, checks, plots, gallery)
+MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
+           stability, merit, loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation,
+           enclosures, certify, plots, shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]

@@ -483,8 +483,9 @@ class DesignCheck:
             first = ReportRow("closed_loop_stability", "closed-loop RHP poles (Nyquist count)", "0",
                               float(st.unstable.max()), st.family_stable, st.worst_member, "")
         else:
-            first = ReportRow("closed_loop_stability", "max Re(closed-loop pole)", f"< {-st.tol:g}" if st.tol else "< 0",
-                              float(st.max_real_part.max()), st.family_stable, st.worst_member, "")
+            first = ReportRow("closed_loop_stability", "max Re(closed-loop pole)",
+                              f"< {-st.tol:g}" if st.tol else "< 0", float(st.max_real_part.max()),
+                              st.family_stable, st.worst_member, "")
         out = [first]
         for fc in self.frequency:
             i = fc.worst_member
@@ -533,6 +534,7 @@ class DesignCheck:
                                    float(met.peak_extra[k, j]), None, j, ""))
         if not st.family_stable:  # no verdict downstream of an unstable loop
             out = [out[0]] + [dataclasses.replace(r, passed=None, applicable=False) for r in out[1:]]
+            out[0] = dataclasses.replace(out[0], where=st.not_applicable)
         return out
 
     @property

@@ -83,6 +83,17 @@ class StabilityCheck:
         """True when every member is stable."""
         return bool(np.all(self.stable))
 
+    @property
+    def not_applicable(self) -> str | None:
+        """None when every member is stable; else why downstream verdicts (frequency specs,
+        time responses, a prefilter) do not apply, naming the unstable members."""
+        if self.family_stable:
+            return None
+        bad = np.flatnonzero(~np.asarray(self.stable))
+        more = f" and {bad.size - 10} more" if bad.size > 10 else ""
+        return (f"not applicable: the closed loop is unstable for {bad.size} of {self.stable.size} members "
+                f"({bad[:10].tolist()}{more}; {self.method})")
+
 
 def closed_loop_stability(plant: Any, controller: Any = None, prefilter: Any = None, *, tol: float = 1e-9,
                           plant_unstable_poles: int = 0, plant_origin_poles: int = 0,
@@ -280,7 +291,9 @@ def _nyquist_family(
             raise ValueError(f"plant(omega) must return (n_members, {w.size}), got shape {values.shape}")
         if not np.all(np.isfinite(values)):
             raise ValueError("plant: frequency response is not finite on the Nyquist grid")
-        return 1.0 + lti_frequency_response(controller, w, "controller")[None, :] * values
+        g = controller.at_omega(w) if isinstance(controller, Controller) else \
+            lti_frequency_response(controller, w, "controller")
+        return 1.0 + g[None, :] * values
 
     w = np.geomspace(w_lo, w_hi, 2000)
     f = one_plus_loop(w)
