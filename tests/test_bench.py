@@ -20,6 +20,7 @@ from trilayer.runtime import bench, cli
 STATED_TOLERANCE = {
     "family_response": 1e-10,     # response() vs python-control evaluation of the same member
     "bounds": 0.25,               # dB: within the 0.25 dB Nichols grid step
+    "tracking_bound": 1e-9,       # dB: the bound edges vs the every-pair union (identical in practice)
     "closed_loop_simulation": 1e-6,  # of the signal amplitude
     # the paper's loop: Eq. (40) has G(inf)/G(0) ~ 1e11, so every double-precision state-space
     # simulation of it is off by ~1e-5 of the amplitude (exact mpmath step of one member: batched
@@ -29,6 +30,9 @@ STATED_TOLERANCE = {
     "derive_wall_time": 0.0,      # regenerated files identical to generated/
     "fem_eigen": 1e-8,            # natural frequencies, batched vs scipy.linalg.eigh
     "verify_throughput": 1e-5,    # worst |T| vs python-control (Eq. 40 spans 13 decades)
+    # QFT gallery designs: no spec exceeded on the brute-force check, no unstable member
+    **{f"gallery_{n}": 0.0 for n in ("horowitz_sidi", "toolbox_ex1", "flexible", "unstable",
+                                     "nonminimum_phase", "delay", "interval")},
 }
 CASE_KEYS = {"name", "unit", "work", "agreement", "best_agreement", "tolerance", "package", "best",
              "naive", "floor", "vs_best", "vs_naive", "budget_s"}
@@ -72,9 +76,11 @@ def test_json_has_exactly_the_schema(quick_run):
             assert record[ratio] == pytest.approx(record[path]["cpu_s"] / record["package"]["cpu_s"])
     by_name = {r["name"]: r for r in document["cases"]}
     # every case but the derive budget has the best plain code and the naive peer beside it
+    # (budget cases: the derive wall time and the QFT gallery designs, which have no peer)
     for name, record in by_name.items():
-        assert (record["best"] is None) == (name == "derive_wall_time"), name
-        assert (record["budget_s"] is None) != (name == "derive_wall_time"), name
+        budget_case = name == "derive_wall_time" or name.startswith("gallery_")
+        assert (record["best"] is None) == budget_case, name
+        assert (record["budget_s"] is None) != budget_case, name
     blas = document["machine"]["blas"]
     assert isinstance(blas, list) and all("internal_api" in b for b in blas)
 

@@ -7,11 +7,13 @@ shrinks them for the tests.
 
 from __future__ import annotations
 
+import math
 import pathlib
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy
@@ -378,6 +380,52 @@ def _case_bounds(quick: bool, repeats: int) -> CaseResult:
              f"extrapolated per frequency; its grids hold {flips} allowed/forbidden crossings")
 
 
+def _case_tracking(quick: bool, repeats: int) -> CaseResult:
+    from trilayer.runtime import qft
+
+    n, n_phase = (200, 37) if quick else (1000, 145)
+    rng = numpy.random.default_rng(11)
+    # a non-convex template (a crescent over 200 deg of relative phase, as a resonance makes)
+    template = (1.0 + 0.5 * rng.random(n)) * numpy.exp(1j * numpy.deg2rad(rng.uniform(-100, 100, n)))
+    phases = numpy.linspace(-360.0, 0.0, n_phase)
+    delta = 6.0
+
+    def package() -> numpy.ndarray:
+        return qft.tracking_bound(template, 1.0 + 0j, delta, phases).intervals
+
+    def best() -> list:
+        return plain.tracking_every_pair(template, 1.0 + 0j, delta, phases)
+
+    side = measure_side_by_side({"package": package, "best": best}, max(1, repeats // 2))
+    (package_t, allowed), (best_t, forbidden) = side["package"], side["best"]
+
+    def disagreement() -> float:
+        # the package's allowed intervals are the complement of the merged forbidden ones:
+        # compare the finite edges of both, phase by phase (dB)
+        worst = 0.0
+        for p, f in enumerate(forbidden):
+            edges_f = numpy.sort(f[numpy.isfinite(f)])
+            iv = allowed[p][allowed[p, :, 0] < allowed[p, :, 1]]
+            edges_a = numpy.sort(iv[numpy.isfinite(iv)])
+            if edges_f.size != edges_a.size:
+                return math.inf
+            worst = max(worst, float(numpy.abs(edges_f - edges_a).max(initial=0.0)))
+        return worst
+
+    return CaseResult(
+        name="tracking_bound", work=n * n_phase, unit="point x phase",
+        package=package_t, best=best_t, naive=None, floor=None,
+        agreement=disagreement(), tolerance=1e-9, best_agreement=0.0,
+        metric="max difference (dB) of the bound edges from the every-pair union",
+        peak_memory_bytes=peak_memory(package),
+        note=f"one {n}-point non-convex template (a crescent over 200 deg of relative phase), "
+             f"{n_phase} phases, 6 dB spread. Best plain: the union of the forbidden intervals "
+             f"of all n (n - 1) = {n * (n - 1)} ordered pairs (the textbook pair quadratics), "
+             "vectorised over the pairs of each phase; it is the reference. Package: the same "
+             "pair formula on the pairs (nearest, farthest) of P0/P along each phase ray only, "
+             "which cover that union exactly")
+
+
 # --------------------------------------------------------------------------------------------
 # case: batched closed-loop time simulation
 # --------------------------------------------------------------------------------------------
@@ -541,6 +589,37 @@ def _case_verify(quick: bool, repeats: int) -> CaseResult:
              f"per member (feedback of a tf x ss series), {n_ref} members extrapolated to {n}")
 
 
+# cases: the QFT gallery, one design each (issue "QFT for any plant": < 10 CPU-s each)
+# --------------------------------------------------------------------------------------------
+
+#: CPU budget of one gallery design (templates, bounds, loop shaping rounds, family checks).
+GALLERY_BUDGET_S = 10.0
+
+
+def _gallery_case(name: str) -> Callable[[bool, int], CaseResult]:
+    def run(quick: bool, repeats: int) -> CaseResult:
+        from trilayer.runtime.qft import gallery
+
+        prob = gallery.problem(name)
+        timing, d = measure(lambda: gallery.design(prob), 1 if quick else repeats)
+        check = gallery.verify(prob, d.result.controller, n_random=200 if quick else 2000)
+        excess = max(max(check.worst.values()) - 1.0, 0.0) + check.unstable_members
+        if not d.result.feasible:
+            excess = max(excess, 1.0)  # an infeasible verdict counts as a failed case
+        return CaseResult(
+            name=f"gallery_{name}", work=1, unit="design", package=timing, best=None, naive=None,
+            floor=None, agreement=float(excess), tolerance=0.0,
+            metric="max(worst |f(L)|/W - 1, 0) over the brute-force dense check + unstable members "
+                   "(1 if shape_loop says infeasible)",
+            budget_s=GALLERY_BUDGET_S,
+            note=f"{prob.title}: qft.gallery.design (grid templates, bounds, iterate_loop_shaping with "
+                 f"default settings), checked by qft.gallery.verify on {check.n_members} members x "
+                 f"{check.n_omega} frequencies ({check.method}); controller order "
+                 f"{d.result.controller.poles.size}, high-frequency gain "
+                 f"{d.result.controller.high_frequency_gain:.3g}")
+    return run
+
+
 #: Every benchmark case, in the order they run.
 CASES: tuple[Case, ...] = (
     Case("family_response", "plant-family frequency response, 10^4 members x 500 frequencies",
@@ -552,10 +631,15 @@ CASES: tuple[Case, ...] = (
          _case_fem_eigen),
     Case("bounds", "QFT bounds, 1000-point template x 360 phases x 40 frequencies x 4 specs",
          _case_bounds),
+    Case("tracking_bound", "QFT tracking bound, 1000-point non-convex template x 145 phases",
+         _case_tracking),
     Case("closed_loop_simulation", "closed-loop step responses of 500 members (QFT toolbox "
          "Example 1)", _case_simulation),
     Case("closed_loop_simulation_paper", "closed-loop step responses of 500 members of the "
          "paper's loop (Eq. 11 x tip mass, Eq. 40, Eq. 41)", _case_simulation_paper),
     Case("verify_throughput", "trilayer verify: members per CPU-s of a sampled study (Eq. 11 x tip mass, "
          "Eq. 40), vs python-control per member", _case_verify),
-)
+) + tuple(Case(f"gallery_{name}", f"QFT gallery design '{name}' end to end (< {GALLERY_BUDGET_S:g} CPU-s)",
+               _gallery_case(name))
+          for name in ("horowitz_sidi", "toolbox_ex1", "flexible", "unstable", "nonminimum_phase", "delay",
+                       "interval"))

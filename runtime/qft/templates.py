@@ -39,7 +39,7 @@ practical input.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 import scipy.spatial
@@ -79,6 +79,11 @@ class Template:
         docstring, shape (n_points, n_omega).
     params : dict of str to numpy.ndarray, optional
         Parameter values of each point (arrays of length n_points), when known.
+    disk_radius : numpy.ndarray, optional
+        Unstructured multiplicative uncertainty per frequency, shape (n_omega,), in [0, 1):
+        every point stands for the plants ``P (1 + delta)``, ``|delta| <= disk_radius``.
+        :func:`~trilayer.runtime.qft.horowitz.bounds` accounts for it exactly
+        (:meth:`with_disk`).
     """
 
     omega: np.ndarray
@@ -86,6 +91,7 @@ class Template:
     nominal: np.ndarray
     relative_phase_deg: np.ndarray
     params: Mapping[str, np.ndarray] | None = None
+    disk_radius: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         w = np.atleast_1d(real_array("Template.omega", self.omega, "rad/s"))
@@ -108,6 +114,28 @@ class Template:
             arr = arr.copy()
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        if self.disk_radius is not None:
+            rho = np.array(np.broadcast_to(real_array("Template.disk_radius", self.disk_radius), w.shape))
+            if not np.all((rho >= 0) & (rho < 1)):
+                raise ValueError(f"disk_radius must lie in [0, 1) at every frequency, got "
+                                 f"{short_repr(self.disk_radius)}")
+            rho.setflags(write=False)
+            object.__setattr__(self, "disk_radius", rho)
+
+    def with_disk(self, radius: Any) -> "Template":
+        """The same points with unstructured multiplicative uncertainty of ``radius`` around each.
+
+        Parameters
+        ----------
+        radius : float, array_like or callable
+            A constant, one radius per frequency (n_omega,), or a callable of omega, in [0, 1).
+
+        Returns
+        -------
+        Template
+        """
+        rho = radius(self.omega) if callable(radius) else radius
+        return Template(self.omega, self.points, self.nominal, self.relative_phase_deg, self.params, rho)
 
     @property
     def n_points(self) -> int:
@@ -269,7 +297,8 @@ def _family_template(
 
 def grid_template(
     plant: Plant, ranges: Mapping[str, tuple[float, float]], n: int | Mapping[str, int], omega: np.ndarray,
-    nominal: Mapping[str, float] | None = None, unwrap: str = "nominal", spacing: str = "linear",
+    nominal: Mapping[str, float] | None = None, unwrap: str = "nominal",
+    spacing: str | Mapping[str, str] = "linear",
 ) -> Template:
     """Template from a full parameter grid.
 
@@ -286,8 +315,10 @@ def grid_template(
     nominal : dict, optional
         Nominal parameters (default: midpoints).
     unwrap : {"nominal", "frequency"}
-    spacing : {"linear", "log"}
-        Grid spacing (log needs positive ranges).
+    spacing : {"linear", "log"} or dict
+        Grid spacing of every parameter, or per parameter ``{name: "linear" | "log"}`` (every
+        parameter named; log needs a positive range), e.g. a gain spread over decades on a log
+        axis and a pole on a linear one.
 
     Returns
     -------
@@ -308,11 +339,10 @@ def grid_template(
         raise ValueError(f"n must give a count for every parameter {sorted(rng)}, got {sorted(n)}")
     counts = {k: check_count(f"n[{k!r}]" if isinstance(n, Mapping) else "n", n[k] if isinstance(n, Mapping) else n, 1)
               for k in rng}
-    if spacing not in ("linear", "log"):
-        raise ValueError(f"spacing must be 'linear' or 'log', got {spacing!r}")
+    kinds = _spacings(spacing, rng)
     axes = []
     for k, (lo, hi) in rng.items():
-        if spacing == "log":
+        if kinds[k] == "log":
             if lo <= 0:
                 raise ValueError(f"log spacing needs positive ranges; ranges[{k!r}] = {(lo, hi)}")
             axes.append(np.geomspace(lo, hi, counts[k]))
@@ -321,6 +351,20 @@ def grid_template(
     mesh = np.meshgrid(*axes, indexing="ij")
     params = {k: m.ravel() for k, m in zip(rng, mesh)}
     return _family_template(plant, params, omega, nominal, rng, unwrap)
+
+
+def _spacings(spacing: Any, rng: Mapping[str, tuple[float, float]]) -> dict[str, str]:
+    """``{name: "linear" | "log"}`` for every parameter of ``rng`` from one or per-parameter spacings."""
+    if isinstance(spacing, Mapping):
+        if set(spacing) != set(rng):
+            raise ValueError(f"spacing must name every parameter {sorted(rng)}, got {sorted(spacing)}")
+        kinds = dict(spacing)
+    else:
+        kinds = {k: spacing for k in rng}
+    for k, v in kinds.items():
+        if v not in ("linear", "log"):
+            raise ValueError(f"spacing[{k!r}] must be 'linear' or 'log', got {v!r}")
+    return kinds
 
 
 def random_template(
