@@ -32,7 +32,7 @@ def section(report: Report, control: Any, certify: bool = False, *, time_limit: 
     Parameters
     ----------
     report : Report
-        The report being built (its ``design`` JSON document is rewritten with ``"certified"``).
+        The report being built (its ``design`` JSON document gains ``"certified"``).
     control : ControlResults
         Problem, designs and evaluations (:mod:`trilayer.runtime.report.control_sections`).
     certify : bool
@@ -65,9 +65,10 @@ def section(report: Report, control: Any, certify: bool = False, *, time_limit: 
                     "proves each spec for every member of the Eq. (11) x tip-mass box at every frequency of its "
                     "band by interval branch and bound, or finds a counterexample checked on the plant; the "
                     "values above are sampled (a finite family on a frequency grid).")
-    doc = ac.design_json(prob, designs["automatic"], evaluations["automatic"])
+    doc = dict(getattr(report, "_json", {}).get("design") or
+               ac.design_json(prob, designs["automatic"], evaluations["automatic"]))
     doc["certified"] = certified_json(results["automatic"]) if results is not None else None
-    report.json("design", doc)
+    report.json("design", doc)  # the document the control section wrote, plus "certified"
     return results
 
 
