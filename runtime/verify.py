@@ -284,7 +284,8 @@ def verify(problem: VerifyProblem, n_members: int, *, chunk_size: int = 2000, sa
     scheduler : str, optional
         Address of a Dask scheduler (``"tcp://host:8786"``).
     workers : int, optional
-        Start a ``dask.distributed.LocalCluster`` of this many single-threaded worker processes.
+        Start a ``dask.distributed.LocalCluster`` of this many single-threaded worker processes
+        (from a script, call it under ``if __name__ == "__main__":``: the workers are spawned).
     client : dask.distributed.Client, optional
         An existing client (takes precedence).
     progress : file-like, optional
