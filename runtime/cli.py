@@ -136,7 +136,7 @@ def _add_reproduce(commands: argparse._SubParsersAction) -> None:
                         help="show the traceback when a stage fails (default: one line)")
     parser.add_argument("--certify", action="store_true",
                         help="also certify both designs over the whole uncertainty box and every frequency "
-                             "(about 140 CPU-s; design.json gains the certified verdicts)")
+                             "(about 140 CPU-s for both designs; design.json gains the certified verdicts)")
     parser.set_defaults(handler=_reproduce)
 
 

@@ -2,8 +2,9 @@
 
 Certification (:func:`trilayer.runtime.paper.certification.certify_design`) proves each spec for
 every member of the Eq. (11) x tip-mass box at every frequency of its band, or finds a checked
-counterexample. It costs about 140 CPU-s for the automatic design (measured: robust stability,
-margin 0.6 %, 27 CPU-s; each disturbance spec about 55, to a 1e-3 bracket of its worst value),
+counterexample. It costs about 100 CPU-s for the automatic design (measured 96: robust stability
+23, output disturbance 38, input disturbance 34, each to a 1e-3 bracket or 2e6 cells) and about
+40 for the paper's,
 more than the ~60 CPU-s a default stage of ``trilayer reproduce`` may take, so it is opt-in:
 ``trilayer reproduce --certify``. Without it the
 section says so and design.json carries ``"certified": null``.
@@ -37,7 +38,7 @@ def section(report: Report, control: Any, certify: bool = False, *, time_limit: 
     control : ControlResults
         Problem, designs and evaluations (:mod:`trilayer.runtime.report.control_sections`).
     certify : bool
-        Run the certification (opt-in, about 140 CPU-s for the automatic design).
+        Run the certification (opt-in, about 100 CPU-s for the automatic design).
     time_limit : float
         CPU seconds per spec.
     say : callable(str)
@@ -62,7 +63,7 @@ def section(report: Report, control: Any, certify: bool = False, *, time_limit: 
             seconds[name] = time.process_time() - t0
         _table(report, results, evaluations, seconds)
     else:
-        report.text("Not run (opt-in: trilayer reproduce --certify, about 140 CPU-s for the automatic design). Certification "
+        report.text("Not run (opt-in: trilayer reproduce --certify, about 100 CPU-s for the automatic design). Certification "
                     "proves each spec for every member of the Eq. (11) x tip-mass box at every frequency of its "
                     "band by interval branch and bound, or finds a counterexample checked on the plant; the "
                     "values above are sampled (a finite family on a frequency grid).")
