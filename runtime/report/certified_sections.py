@@ -4,10 +4,9 @@ Certification (:func:`trilayer.runtime.paper.certification.certify_design`) prov
 every member of the Eq. (11) x tip-mass box at every frequency of its band, or finds a checked
 counterexample. It costs about 100 CPU-s for the automatic design (measured 96: robust stability
 23, output disturbance 38, input disturbance 34, each to a 1e-3 bracket or 2e6 cells) and about
-40 for the paper's,
-more than the ~60 CPU-s a default stage of ``trilayer reproduce`` may take, so it is opt-in:
-``trilayer reproduce --certify``. Without it the
-section says so and design.json carries ``"certified": null``.
+40 for the paper's, more than the ~60 CPU-s a default stage of ``trilayer reproduce`` may take,
+so it is opt-in: ``trilayer reproduce --certify``. Without it the section says so and
+design.json carries ``"certified": null``.
 """
 
 from __future__ import annotations
