@@ -564,7 +564,7 @@ def test_cli_gallery_problem_page(browser, tmp_path, capsys):
     from trilayer.runtime import cli
 
     assert cli.main(["shape", "toolbox_ex1", "--out", str(tmp_path / "shaping.html"), "--members", "10"]) == 0
-    prob = gallery.problem("toolbox_ex1")
+    prob = gallery.gallery_problem("toolbox_ex1")
     _open(browser, tmp_path / "shaping.html")
     loop = browser.execute_script("return trilayerShaping.loopAtDesign()")
     w = np.array(loop["omega"])

@@ -172,16 +172,16 @@ def gallery_names() -> tuple[str, ...]:
     tuple of str
     """
     gallery = _gallery()
-    return tuple(sorted(gallery.PROBLEMS)) if gallery is not None else ()
+    return tuple(sorted(gallery.GALLERY)) if gallery is not None else ()
 
 
 def write_gallery_page(out: str | pathlib.Path, name: str, *, n_random: int = 40, points: int = 400,
                        progress: Callable[[str], None] | None = None) -> pathlib.Path:
     """Write the shaping page of a QFT gallery problem (``trilayer.runtime.qft.gallery``).
 
-    The bounds are those :func:`gallery.design` starts from (5 template points per parameter,
+    The bounds are those :func:`gallery.gallery_design` starts from (5 template points per parameter,
     2 deg phase grid); the initial controller is the problem's published one where it has one,
-    else the package's automatic design (``gallery.design``); the envelopes are over the box
+    else the package's automatic design (``gallery.gallery_design``); the envelopes are over the box
     vertices, ``n_random`` random members and the nominal.
 
     Parameters
@@ -202,21 +202,21 @@ def write_gallery_page(out: str | pathlib.Path, name: str, *, n_random: int = 40
     pathlib.Path
     """
     gallery = _gallery()
-    if gallery is None or name not in gallery.PROBLEMS:
+    if gallery is None or name not in gallery.GALLERY:
         raise ShapeError(f"{name!r} is not a gallery problem (known: {', '.join(gallery_names()) or 'none'})")
-    prob = gallery.problem(name)
+    prob = gallery.gallery_problem(name)
     wd = np.asarray(prob.omega, float)
     nominal = prob.nominal_plant()
-    templates = prob.response(gallery.members(prob, n_random=0, n_grid=5), wd)
+    templates = prob.response(gallery.gallery_members(prob, n_random=0, n_grid=5), wd)
     bset = qft.bounds(templates, nominal, prob.specs, wd, np.arange(-360.0, 1e-9, 2.0))
     if prob.published is not None:
         controller, origin = prob.published, "published controller"
     else:
         if progress is not None:
-            progress(f"{name}: no published controller; starting from the automatic design (gallery.design)")
-        controller, origin = gallery.design(prob).result.controller, "automatic design"
+            progress(f"{name}: no published controller; starting from the automatic design (gallery.gallery_design)")
+        controller, origin = gallery.gallery_design(prob).result.controller, "automatic design"
     w = np.unique(np.concatenate([np.geomspace(wd.min() / 10.0, wd.max() * 10.0, int(points)), wd]))
-    family = prob.response(gallery.members(prob, n_random=n_random), w)
+    family = prob.response(gallery.gallery_members(prob, n_random=n_random), w)
     return write_shaping_page(out, family, w, bset, controller, nominal=nominal, specs=prob.specs,
                               title=f"QFT loop shaping: {prob.title} (from the {origin})")
 
