@@ -576,17 +576,39 @@ def _case_verify(quick: bool, repeats: int) -> CaseResult:
             worst = max(worst, float(numpy.abs(numpy.squeeze(T(1j * w))).max()))
         return worst
 
-    pkg_t, _ = measure(package, repeats)
+    def best() -> float:  # the same members, chunk by chunk; modal response + closed loop in plain numpy
+        s = 1j * w
+        Gw = problem.gain * numpy.prod(s[:, None] - numpy.asarray(problem.zeros)[None, :], axis=1) \
+            / numpy.prod(s[:, None] - numpy.asarray(problem.poles)[None, :], axis=1)
+        worst: dict[str, float] = {}
+        for start in range(0, n, 2000):
+            m = min(2000, n - start)
+            fam = problem.box.family(problem.box.sample(verify._unit_points(len(problem.box.names), start, m,
+                                                                            "sobol", 0, start // 2000)))
+            beam = fam.beam
+            P = plain.family_response(fam.num, fam.den, _gain(fam), beam.omega.T, beam.damping_ratio.T,
+                                      beam.residues.T, w)
+            S = 1.0 / (1.0 + P * Gw[None, :])
+            by_kind = {"stability": 1.0 - S, "output_disturbance": S, "input_disturbance": P * S}
+            for label, kind, _, lo, hi in problem.specs:
+                value = float(numpy.abs(by_kind[kind][:, (w >= lo) & (w <= hi)]).max())
+                worst[label] = max(worst.get(label, 0.0), value)
+        return worst["robust_stability"]
+
+    side = measure_side_by_side({"package": package, "best": best}, repeats)
+    (pkg_t, pkg_worst), (best_t, best_worst) = side["package"], side["best"]
     naive_t, ref = measure(naive, 1)
     ref_pkg = verify.check_chunk(problem, 0, n_ref, n_ref).worst["robust_stability"][0]
     return CaseResult(
         name="verify_throughput", work=n, unit="member (3 specs on 400 frequencies)",
-        package=pkg_t, best=None, naive=naive_t.scaled(n / n_ref), floor=None,
+        package=pkg_t, best=best_t, naive=naive_t.scaled(n / n_ref), floor=None,
         agreement=abs(ref_pkg - ref) / ref, tolerance=1e-5,  # python-control: Eq. (40) spans 13 decades
+        best_agreement=abs(best_worst - pkg_worst) / pkg_worst,
         metric="relative difference of the worst |T| of the first members from python-control",
         note=f"trilayer verify in-process (Sobol members of Eq. (11) x [0, 30] mg, the Eq. (40) controller, "
              f"chunks of 2000): {n / pkg_t.cpu_s:.0f} members per CPU-s (one core); naive: python-control "
-             f"per member (feedback of a tf x ss series), {n_ref} members extrapolated to {n}")
+             f"per member (feedback of a tf x ss series), {n_ref} members extrapolated to {n}; best plain: the same "
+             f"members, plain modal response and closed loop per chunk, the same three specs")
 
 
 # cases: the QFT gallery, one design each (issue "QFT for any plant": < 10 CPU-s each)
