@@ -11,6 +11,7 @@ import time
 from typing import Any
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from trilayer.runtime.model import beam_exact, fem, large_deflection
 from trilayer.runtime.model import distributed as dps
@@ -88,6 +89,15 @@ def _fem(report: Report, p: Parameters) -> None:
             for i, n in enumerate(ELEMENT_COUNTS)]
     report.rows("dps_fem_error", "FEM beam vs exact beam (same structural damping): max |H_fem/H_exact - 1| "
                 "over 0 and 30 mg tip mass", rows)
+    fig = Figure(figsize=(7.5, 4.2))
+    ax = fig.subplots()
+    for i, n in enumerate(ELEMENT_COUNTS):
+        ax.loglog(FEM_OMEGA, err[i].max(axis=0), label=f"{n}")
+    ax.set_xlabel("angular frequency, rad/s")
+    ax.set_ylabel("max |H_fem / H_exact - 1| (0, 30 mg)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(title="elements", ncol=3, fontsize=8)
+    report.figure("dps_fem_error", fig, "FEM beam against the exact beam per number of elements (same damping)")
     need = {}
     for k, m in bands.items():
         ok = [n for i, n in enumerate(ELEMENT_COUNTS) if err[i][:, m].max() <= 0.01]
@@ -143,7 +153,8 @@ def _design(report: Report, p: Parameters, control: Any) -> None:
         f"{auto['closed_loop_stability']['achieved']} unstable members (its phase-stabilising zero sits at the Eq. (11) "
         "problem's lowest fundamental, above the box's), robust stability "
         f"{auto['robust_stability']['achieved']:.3g} and output disturbance {auto['output_disturbance']['achieved']:.3g} "
-        "(the tanh admittance's gain is about 2.5 times below Eq. (11)'s). "
+        "(the tanh admittance's gain is about 2.5 times below Eq. (11)'s); its step rows include the unstable "
+        "members, where the sine inversion has no meaning. "
         + ("The DPS design meets every spec checked." if not fails else
            "The DPS design does not meet: " + "; ".join(
                f"{s} ({results['distributed'][s]['achieved']:.4g} vs {results['distributed'][s]['required']:.4g}, "
@@ -175,6 +186,19 @@ def _large_deflection(report: Report, p: Parameters) -> None:
                      "note": f"the paper's {y_ref * 1e3:g} mm reference"})
     report.rows("dps_large_deflection", "Circular arc under the actuation moment: where the linear model "
                 "(y = T_a L^2 / 2EI) overestimates the tip displacement by 1 % and 5 %", rows)
+    phi = np.linspace(1e-3, 1.0, 300)
+    fig = Figure(figsize=(7.5, 4.2))
+    ax = fig.subplots()
+    ax.plot(large_deflection.arc_tip(phi, L)[0] * 1e3, 100 * large_deflection.linear_error(phi))
+    for y_ref in (1.0, 2.0):
+        ax.axvline(y_ref, color="k", ls=":", lw=1)
+    for err in (1.0, 5.0):
+        ax.axhline(err, color="grey", ls="--", lw=1)
+    ax.set_xlabel("true (arc) tip displacement, mm")
+    ax.set_ylabel("linear model error, %")
+    ax.grid(True, alpha=0.3)
+    report.figure("dps_large_deflection", fig, "Large deflection: the linear model's error against the circular "
+                  "arc; dotted: the paper's 1 mm step and 2 mm sines, dashed: 1 % and 5 %")
     M = np.linspace(0.0, 2e-3, 5) * 2 * EI / L**2          # linear tip displacement 0..2 mm
     weight = 30e-6 * large_deflection.G_STANDARD
     hanging = large_deflection.elastica_tip(M, EI, L, weight, 0.0)
