@@ -166,15 +166,37 @@ class DistributedFamily:
         return moment_gain(v["E_ppy"], v["alpha"], v["h"], v["h_pvdf"], v["length"])
 
     def subset(self, index: ArrayLike) -> DistributedFamily:
-        """The members ``index`` (integer indices or a boolean mask)."""
+        """The members ``index``.
+
+        Parameters
+        ----------
+        index : array_like
+            integer indices or a boolean mask of the members.
+
+        Returns
+        -------
+        DistributedFamily
+        """
         return DistributedFamily({f: a[numpy.asarray(index)] for f, a in self.values.items()}, self.units)
 
     def charge(self, omega: ArrayLike) -> numpy.ndarray:
-        """``Q / V = Y(j omega) / (j omega)`` of every member, C/V, ``(n_members, n_omega)``."""
+        """``Q / V = Y(j omega) / (j omega)`` of every member, C/V, ``(n_members, n_omega)``.
+
+        Parameters
+        ----------
+        omega : array_like, shape (n_omega,)
+            rad/s, finite and >= 0.
+        """
         return charge_per_volt(self.values, omega)
 
     def beam(self, omega: ArrayLike) -> numpy.ndarray:
-        """Exact ``y_tip / T_a`` of every member, m/(N m), ``(n_members, n_omega)``."""
+        """Exact ``y_tip / T_a`` of every member, m/(N m), ``(n_members, n_omega)``.
+
+        Parameters
+        ----------
+        omega : array_like, shape (n_omega,)
+            rad/s, finite and >= 0.
+        """
         v = self.values
         return beam_exact.tip_response(omega, self.EI, v["rho_a"], v["length"], v["tip_mass"],
                                        damping_ratio=v["damping_ratio"])[0]

@@ -90,7 +90,13 @@ class DpsProblem:
     step_spec: Any
 
     def nominal_response(self, omega: np.ndarray) -> np.ndarray:
-        """``P0(j omega)`` of the nominal member, ``(n_omega,)``."""
+        """``P0(j omega)`` of the nominal member, ``(n_omega,)``.
+
+        Parameters
+        ----------
+        omega : numpy.ndarray, shape (n_omega,)
+            rad/s.
+        """
         return self.nominal.response(omega)[0]
 
 
