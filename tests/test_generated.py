@@ -115,10 +115,11 @@ def _reference(fn, arguments):
     results = []
     for out in fn.outputs:
         compiled = [(index, sympy.lambdify(names, expr, "mpmath")) for index, expr in out.entries()]
-        ref = np.empty(out.shape + batch)
+        kind = complex if out.complex else float  # complex outputs: the exact beam's responses
+        ref = np.empty(out.shape + batch, dtype=kind)
         for index, f in compiled:
             for point in np.ndindex(*batch):
-                ref[index + point] = float(f(*(float(broadcast[a.name][point]) for a in fn.arguments)))
+                ref[index + point] = kind(f(*(float(broadcast[a.name][point]) for a in fn.arguments)))
         results.append(ref)
     return results
 
