@@ -9,7 +9,7 @@ module              concept
 ``validation``      argument checks, weight magnitudes, nominal-plant values
 ``interval``        interval transfer functions (exact value sets)
 ``templates``       templates: value sets of a plant family at chosen frequencies
-``specs``           the one spec model (closed-loop, tracking, step) and tolerance models
+``specs``           the one spec model (closed-loop, tracking, general, step) and tolerance models
 ``horowitz``        Horowitz bounds on the nominal open loop (:func:`bounds`, :func:`bound`)
 ``elements``        controller elements (gain, poles, zeros, lead-lag, notch, ...)
 ``controller``      the factored :class:`Controller` (a python-control citizen)
@@ -17,13 +17,19 @@ module              concept
 ``families``        state-space plant families, closed-loop families, frequency responses
 ``delay``           plant families with transport delays, Pade approximants
 ``stability``       closed-loop stability of a family or a nominal plant
+``merit``           the loop shaper's merit function and SQP refinement
 ``loopshape``       automatic loop shaping (:func:`shape_loop`)
 ``iteration``       shape, check densely, add failing frequencies, reshape
 ``prefilter``       automatic prefilter design
 ``simulation``      batched time simulation and step metrics
 ``checks``          dense checks of a finished design (:func:`check_design`)
+``enclosures``      outward-rounded interval, rectangle and polar-sector enclosures
+``certify``         certified verification over a parameter box (:func:`certify_specs`)
+``hardware_specs``  specs from hardware limits: noise effort, unmodelled dynamics
+``cancellation``    the rule against cancelling lightly damped plant poles
 ``plots``           Nichols charts and family plots
 ``shaping_page``    the interactive loop-shaping page (HTML text; ``trilayer shape``)
+``gallery``         textbook QFT problems solved end to end and verified by brute force
 ==================  =====================================================================
 
 Flow: templates -> specs -> bounds -> shape_loop (iterate_loop_shaping) -> design_prefilter ->
@@ -46,13 +52,21 @@ from .iteration import *  # noqa: F401,F403
 from .prefilter import *  # noqa: F401,F403
 from .simulation import *  # noqa: F401,F403
 from .checks import *  # noqa: F401,F403
+from .enclosures import *  # noqa: F401,F403
+from .certify import *  # noqa: F401,F403
+from .hardware_specs import *  # noqa: F401,F403
+from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
-from . import (checks, controller, delay, elements, families, horowitz, interval, iteration, loopshape, plots,
-               prefilter, realisation, shaping_page, simulation, specs, stability, templates, validation)
+from .merit import *  # noqa: F401,F403
+from .gallery import *  # noqa: F401,F403
+from . import (cancellation, certify, checks, controller, delay, elements, enclosures, families, gallery,
+               hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
+               shaping_page, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
 MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
-           stability, loopshape, iteration, prefilter, simulation, checks, plots, shaping_page)
+           stability, merit, loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation,
+           enclosures, certify, plots, shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]

@@ -44,7 +44,8 @@ from trilayer.runtime.model.params import Parameters
 from trilayer.runtime import atomic, progress as _progress
 from trilayer.runtime.cli import DEFAULT_REPORT_FOLDER
 from trilayer.runtime.paper import errata
-from trilayer.runtime.report import control_sections, distributed_sections, model_sections
+from trilayer.runtime.report import (buildable_sections, certified_sections, control_sections, distributed_sections,
+                                     model_sections)
 from trilayer.runtime.report.control_sections import ControlResults
 from trilayer.runtime.report.html import Report
 
@@ -80,7 +81,7 @@ def main(args: argparse.Namespace) -> int:
     tick = _Progress(_N_STAGES)
     try:
         run(args.out, params_file=args.params, progress=tick,
-            notebooks=getattr(args, "notebooks", False))
+            notebooks=getattr(args, "notebooks", False), certify=getattr(args, "certify", False))
     except ReproduceError as error:
         print(f"{_PROG}: error: {_one_line(str(error))}", file=sys.stderr, flush=True)
         return 2
@@ -176,7 +177,8 @@ class _Progress:
 
 
 def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike | None = None,
-        progress: Callable[[str], None] | None = None, notebooks: bool = False) -> pathlib.Path:
+        progress: Callable[[str], None] | None = None, notebooks: bool = False,
+        certify: bool = False) -> pathlib.Path:
     """Compute everything and write the report folder ``out`` (replaced only when complete).
 
     Parameters
@@ -191,6 +193,9 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
     notebooks : bool
         also execute the notebooks and publish them as ``notebooks/*.html``, linked from the
         report (:mod:`trilayer.runtime.report.notebooks`; costs their own run time).
+    certify : bool
+        also certify the designs over the whole box (opt-in, see
+        :mod:`trilayer.runtime.report.certified_sections`).
 
     Returns
     -------
@@ -203,10 +208,14 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
         For a bad parameter file or output folder, before any heavy work.
     """
     p = load_parameters(params_file)
+    try:
+        hardware = buildable_sections.load_hardware(params_file)
+    except (ValueError, TypeError) as error:  # already "path: [hardware] what is wrong"
+        raise ReproduceError(str(error)) from None
     path = _check_out(out)
     tick = _Progress(_N_STAGES) if progress is None else progress
     try:
-        report = build(p, progress=tick, notebooks=notebooks,
+        report = build(p, progress=tick, notebooks=notebooks, certify=certify, hardware=hardware,
                        params_source="the paper's Tables 1 and 3 (trilayer.runtime.model.params.paper)"
                        if params_file is None else f"the file {params_file}")
         tick(f"writing {path}")
@@ -228,11 +237,12 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
 # the report
 
 
-_N_STAGES = 6  # 3 control stages, Golubev + errata, model sections, writing
+_N_STAGES = 7  # 3 control stages, the buildable design, Golubev + errata, model sections, writing
 
 
 def build(p: Parameters, *, progress: Callable[[str], None] = print,
-          params_source: str = "", notebooks: bool = False) -> Report:
+          params_source: str = "", notebooks: bool = False, certify: bool = False,
+          hardware: tuple[Any, str] | None = None) -> Report:
     """All sections of the report, computed with ``p`` (nothing is written).
 
     Parameters
@@ -244,6 +254,11 @@ def build(p: Parameters, *, progress: Callable[[str], None] = print,
         where ``p`` came from (stated in the report).
     notebooks : bool
         add the executed notebooks (see :func:`run`).
+    certify : bool
+        run the certified verification (opt-in).
+    hardware : (Hardware, str), optional
+        the hardware limits and their source
+        (:func:`trilayer.runtime.report.buildable_sections.load_hardware`; default the defaults).
 
     Returns
     -------
@@ -251,6 +266,8 @@ def build(p: Parameters, *, progress: Callable[[str], None] = print,
     """
     t0 = time.perf_counter()
     control = _control_results(p, progress)
+    progress("control: the buildable design under the hardware limits, the cost-of-feedback frontier")
+    built = buildable_sections.compute(control, *(hardware or buildable_sections.load_hardware(None)))
     progress("admittance: Golubev interval model; the errata list, symbolic and numeric")
     golubev = identification.golubev(p)
     findings = errata.collect(p, golubev_result=golubev)
@@ -260,11 +277,14 @@ def build(p: Parameters, *, progress: Callable[[str], None] = print,
                 "figure below is computed now; where the paper's printed value differs, the report "
                 "says so and why (see Errata).")
     control_sections.summary(report, control, findings)
+    buildable_sections.glance(report, control, built)
     progress("model: exact vs series, Table 2 and identification, Eq. (10), Eq. (11), FEM Tables 4 "
              "and 5, Figs. 4, 5, 9, 10, 12; rendering every figure")
     model_sections.admittance_section(report, p, golubev)
     model_sections.fem_section(report, p, golubev)
     control_sections.control_section(report, control)
+    buildable_sections.section(report, control, built)
+    certified_sections.section(report, control, certify)  # also design.json's "certified" entry
     distributed_sections.section(report, p, control)  # issue 15: design.json "distributed"
     model_sections.errata_section(report, findings)
     if notebooks:
