@@ -11,8 +11,9 @@ both moduli and the density, tip mass 0..30 mg). The workflow is the package's g
 2. bounds of the paper's frequency specs (robust stability 1.1, output and input disturbance 0.1
    over the disturbance band) on the nominal plant (centre, 0 mg), by ``qft.bounds``;
 3. loop shaping by ``qft.iterate_loop_shaping`` (``qft.shape_loop`` on frequency-response
-   templates, a callable nominal plant), warm-started from a given controller (the Eq. (11)
-   automatic design), with a dense check on members other than the templates;
+   templates, a callable nominal plant: :func:`tabulated_nominal`), warm-started from a given
+   controller (the Eq. (11) automatic design), with a dense check on members other than the
+   templates;
 4. a prefilter by ``qft.design_prefilter`` against the tolerance models ``B_L, B_U`` of the step
    spec, on the closed loops of the check members, with the notch of
    :func:`trilayer.runtime.paper.designs._notch` (the lightly damped zeros of ``G``);
@@ -46,7 +47,7 @@ from trilayer.runtime.qft import Controller, ComplexZero, Gain, Integrator, Real
 
 __all__ = ["DPS_BOX", "N_DESIGN_MASSES", "N_TEMPLATE_RANDOM", "DESIGN_OMEGA", "DpsProblem", "dps_problem",
            "nyquist_stable", "verify", "Verification", "design", "design_json", "step_responses",
-           "step_metrics", "step_checks", "STEP_OMEGA", "STEP_T", "PREFILTER_TOPS", "ROLL_OFF"]
+           "step_metrics", "step_checks", "STEP_OMEGA", "STEP_T", "PREFILTER_TOPS", "ROLL_OFF", "tabulated_nominal", "TABLE_PER_DECADE", "TABLE_SPAN"]
 
 #: Relative half-widths of the physical-parameter box (every name of ``distributed.BOX_NAMES``).
 DPS_BOX: Mapping[str, float] = {name: 0.1 for name in dps.BOX_NAMES}
@@ -287,6 +288,53 @@ def _structure(prob: DpsProblem, warm: Controller) -> Controller:
 prob_seed_offset = 12345
 
 
+#: Knots per decade of the tabulated nominal plant the loop shaping uses, and its span (log10 rad/s).
+TABLE_PER_DECADE = 1000
+TABLE_SPAN = (-8.0, 13.0)
+
+
+def tabulated_nominal(prob: DpsProblem) -> tuple[Callable[[np.ndarray], np.ndarray], float]:
+    """The nominal plant as a cubic spline in ``log10 omega`` (real and imaginary parts), and its error.
+
+    ``qft.shape_loop`` checks the nominal loop's stability (Nyquist) at every optimiser step, at
+    frequencies that move with the controller: thousands of evaluations of the exact plant. The
+    spline through :data:`TABLE_PER_DECADE` knots per decade is evaluated instead (outside
+    :data:`TABLE_SPAN` the exact plant); the bounds and every verification use the exact plant.
+
+    Parameters
+    ----------
+    prob : DpsProblem
+
+    Returns
+    -------
+    (callable, float)
+        ``P0(omega)`` and the largest relative error ``|P_spline / P0 - 1|`` at the midpoints
+        between the knots (measured, not assumed).
+    """
+    from scipy.interpolate import CubicSpline
+
+    lo, hi = TABLE_SPAN
+    x = np.linspace(lo, hi, int(round((hi - lo) * TABLE_PER_DECADE)) + 1)
+    P = prob.nominal_response(10.0 ** x)
+    spline = CubicSpline(x, np.column_stack([P.real, P.imag]))
+    mid = 0.5 * (x[1:] + x[:-1])
+    exact = prob.nominal_response(10.0 ** mid)
+    approx = spline(mid)
+    error = float(np.max(np.abs((approx[:, 0] + 1j * approx[:, 1]) / exact - 1)))
+
+    def nominal(omega: np.ndarray) -> np.ndarray:
+        w = np.asarray(omega, dtype=float)
+        xs = np.log10(np.maximum(w, 10.0 ** lo))
+        inside = (w >= 10.0 ** lo) & (w <= 10.0 ** hi)
+        v = spline(np.clip(xs, lo, hi))
+        out = v[..., 0] + 1j * v[..., 1]
+        if not inside.all():
+            out[~inside] = prob.nominal_response(w[~inside])
+        return out
+
+    return nominal, error
+
+
 def design(prob: DpsProblem, warm_start: Controller, *, max_rounds: int = 4, margin_db: float = 0.5,
            n_starts: int = 2,
            progress: Callable[[str], None] | None = None) -> Design:
@@ -329,7 +377,8 @@ def design(prob: DpsProblem, warm_start: Controller, *, max_rounds: int = 4, mar
     seed = _structure(prob, warm_start)
     # the PI zero (the first real zero after the integrator) stays where the settling time put it
     fixed = tuple(i for i, e in enumerate(seed.elements) if isinstance(e, RealZero))[:1]
-    rounds = qft.iterate_loop_shaping(bounds_at, prob.nominal_response, check_members, prob.specs, w,
+    nominal, table_error = tabulated_nominal(prob)
+    rounds = qft.iterate_loop_shaping(bounds_at, nominal, check_members, prob.specs, w,
                                       seed, initial_bounds=bset, fixed=fixed,
                                       max_rounds=max_rounds, use_lp=False, n_starts=n_starts, later_starts=1,
                                       margin_db=margin_db, progress=say)
@@ -339,7 +388,8 @@ def design(prob: DpsProblem, warm_start: Controller, *, max_rounds: int = 4, mar
     info = {"cpu_seconds": time.process_time() - t0, "loop_shaping": rounds.loop.message,
             "loop_feasible": bool(rounds.loop.feasible), "bounds_feasible": bool(rounds.bounds.feasible),
             "infeasible_bounds": tuple(rounds.bounds.infeasible), "rounds": rounds.rounds,
-            "prefilter": pre.message, "prefilter_feasible": bool(pre.feasible)}
+            "prefilter": pre.message, "prefilter_feasible": bool(pre.feasible),
+            "nominal_table_error": table_error}
     return Design("distributed", G, F, info)
 
 
