@@ -120,3 +120,11 @@ def test_arc_and_elastica(p):
     k = math.sqrt(P / p.EI)
     got = ld.elastica_tip([m], p.EI, p.length, P, 0.0)[0]
     assert abs(got / (m / P * (1 - 1 / math.cosh(k * p.length))) - 1) < 1e-4
+
+
+def test_tabulated_nominal_matches_the_exact_nominal(p):
+    prob = dd.dps_problem(p, n_random=0, box={"D": 0.1})
+    nominal, error = dd.tabulated_nominal(prob)
+    assert error < 1e-5
+    w = np.geomspace(1e-9, 1e14, 3001)  # inside and outside the table
+    np.testing.assert_allclose(nominal(w), prob.nominal_response(w), rtol=2 * error)

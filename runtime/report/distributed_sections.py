@@ -135,7 +135,9 @@ def _design(report: Report, p: Parameters, control: Any) -> None:
         "templates): frequency specs with member-wise refinement, closed-loop stability by a vectorised Nyquist "
         "count, the step specs (overshoot, 2 % settling) by sine-transform inversion of F T (no state space "
         f"exists) on all of them for the DPS design and on {STEP_MEMBERS_OTHERS} for the others. "
-        f"Design {new.info['cpu_seconds']:.1f} CPU-s: {new.info['loop_shaping']}; prefilter: {new.info['prefilter']}.")
+        f"Design {new.info['cpu_seconds']:.1f} CPU-s (the loop shaping's nominal plant tabulated as a spline, "
+        f"max relative error {new.info['nominal_table_error']:.1e}; bounds and checks on the exact plant): "
+        f"{new.info['loop_shaping']}; prefilter: {new.info['prefilter']}.")
     rows = []
     for spec in names:
         row = {"spec": spec, "required": results["distributed"][spec]["required"]}
