@@ -99,7 +99,7 @@ def test_write_replaces_whole_folder_and_leaves_it_alone_on_failure(tmp_path, mo
 #: so collecting this file does not run the derivation (about 13 CPU-s of sympy); the
 #: derivation runs once, in the ``derived`` fixture, and ``test_every_derived_function_is_tested``
 #: checks that both lists agree.
-MODULES = ("beam_element", "admittance_series", "coupling", "errata")
+MODULES = ("beam_element", "beam_exact", "admittance_series", "coupling", "errata")
 
 
 def _generated_functions():
