@@ -17,7 +17,7 @@ module              concept
 ``families``        state-space plant families, closed-loop families, frequency responses
 ``delay``           plant families with transport delays, Pade approximants
 ``stability``       closed-loop stability of a family or a nominal plant
-``merit``           the loop shaper's merit function and SQP refinement
+``merit``           the loop shaper's vectorised merit and stability barrier
 ``loopshape``       automatic loop shaping (:func:`shape_loop`)
 ``iteration``       shape, check densely, add failing frequencies, reshape
 ``prefilter``       automatic prefilter design
@@ -29,7 +29,7 @@ module              concept
 ``cancellation``    the rule against cancelling lightly damped plant poles
 ``plots``           Nichols charts and family plots
 ``shaping_page``    the interactive loop-shaping page (HTML text; ``trilayer shape``)
-``gallery``         textbook QFT problems solved end to end and verified by brute force
+``gallery``         textbook QFT problems, solved and verified by brute force
 ==================  =====================================================================
 
 Flow: templates -> specs -> bounds -> shape_loop (iterate_loop_shaping) -> design_prefilter ->
@@ -47,6 +47,7 @@ from .realisation import *  # noqa: F401,F403
 from .families import *  # noqa: F401,F403
 from .delay import *  # noqa: F401,F403
 from .stability import *  # noqa: F401,F403
+from .merit import *  # noqa: F401,F403
 from .loopshape import *  # noqa: F401,F403
 from .iteration import *  # noqa: F401,F403
 from .prefilter import *  # noqa: F401,F403
@@ -58,7 +59,6 @@ from .hardware_specs import *  # noqa: F401,F403
 from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
-from .merit import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
 from . import (cancellation, certify, checks, controller, delay, elements, enclosures, families, gallery,
                hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
