@@ -99,7 +99,7 @@ def test_write_replaces_whole_folder_and_leaves_it_alone_on_failure(tmp_path, mo
 #: so collecting this file does not run the derivation (about 13 CPU-s of sympy); the
 #: derivation runs once, in the ``derived`` fixture, and ``test_every_derived_function_is_tested``
 #: checks that both lists agree.
-MODULES = ("beam_element", "admittance_series", "coupling", "errata")
+MODULES = ("beam_element", "beam_exact", "admittance_series", "coupling", "errata")
 
 
 def _generated_functions():
@@ -136,10 +136,11 @@ def _reference(fn, arguments):
     results = []
     for out in fn.outputs:
         compiled = [(index, sympy.lambdify(names, expr, "mpmath")) for index, expr in out.entries()]
-        ref = np.empty(out.shape + batch)
+        kind = complex if out.complex else float  # complex outputs: the exact beam's responses
+        ref = np.empty(out.shape + batch, dtype=kind)
         for index, f in compiled:
             for point in np.ndindex(*batch):
-                ref[index + point] = float(f(*(float(broadcast[a.name][point]) for a in fn.arguments)))
+                ref[index + point] = kind(f(*(float(broadcast[a.name][point]) for a in fn.arguments)))
         results.append(ref)
     return results
 
