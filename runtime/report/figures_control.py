@@ -22,7 +22,7 @@ from trilayer.runtime.paper import actuator_control as ac
 from trilayer.runtime import qft
 from trilayer.runtime.report.axes import lean_ticks
 
-__all__ = ["figures", "caption", "CAPTIONS", "templates_figure", "nichols_figure", "step_figure",
+__all__ = ["figures", "caption", "CAPTIONS", "templates_figure", "nichols_bounds", "nichols_figure", "step_figure",
            "tracking_frequency_figure", "disturbance_figure", "disturbance_effort_figure",
            "signal_figure"]
 
@@ -30,6 +30,8 @@ __all__ = ["figures", "caption", "CAPTIONS", "templates_figure", "nichols_figure
 TEMPLATE_OMEGA = (0.1, 1.0, 2.0 * np.pi, 20.0, 30.0, 60.0, 100.0, 1e3)
 #: The Nichols figure shows the bound of every ``NICHOLS_EVERY``-th design frequency (8 of 120).
 NICHOLS_EVERY = 15
+#: The design frequencies whose bounds the Nichols figure shows, rad/s.
+NICHOLS_OMEGA = ac.DESIGN_OMEGA[::NICHOLS_EVERY]
 #: Positions (in the shown frequencies) of the loop templates drawn on the Nichols figure.
 NICHOLS_TEMPLATES = (1, 3, 5)
 
@@ -128,19 +130,27 @@ def templates_figure(prob: ac.ControlProblem) -> Figure:
     return lean_ticks(fig)
 
 
+def nichols_bounds(prob: ac.ControlProblem) -> Any:
+    """The design bounds the Nichols figure shows: :func:`ac.design_bounds` at
+    :data:`NICHOLS_OMEGA` only (bounds are computed per frequency, so these equal the
+    corresponding bounds of the whole design set, at 1/15 of its cost)."""
+    return ac.design_bounds(prob, NICHOLS_OMEGA)
+
+
 def nichols_figure(prob: ac.ControlProblem, design: ac.Design, bset: Any = None) -> Figure:
     """Bounds, the nominal loop ``G P0``, loop templates and the family's loops (Fig. 16).
 
-    :func:`trilayer.runtime.qft.plot_nichols` with every :data:`NICHOLS_EVERY`-th design
-    frequency's combined bound, the design frequencies marked on the loop, the loop templates at
-    :data:`NICHOLS_TEMPLATES` and the region swept by the loops of every member of the dense
-    sampling.
+    :func:`trilayer.runtime.qft.plot_nichols` with the combined bounds at :data:`NICHOLS_OMEGA`
+    (every :data:`NICHOLS_EVERY`-th design frequency; ``bset`` is any BoundSet that holds them,
+    default :func:`nichols_bounds`), the design frequencies marked on the loop, the loop
+    templates at :data:`NICHOLS_TEMPLATES` and the region swept by the loops of every member of
+    the dense sampling.
     """
-    bset = ac.design_bounds(prob) if bset is None else bset
+    bset = nichols_bounds(prob) if bset is None else bset
     fig = Figure(figsize=(9.5, 6.5))
     ax = fig.subplots()
     fig.subplots_adjust(left=0.08, right=0.69, bottom=0.09, top=0.89)
-    shown = list(bset.omega[::NICHOLS_EVERY])
+    shown = list(NICHOLS_OMEGA)
     w = np.geomspace(1e-3, 1e6, 1500)
     g = design.controller.at_omega(w)
     loop = prob.nominal.response(w)[0] * g
@@ -275,7 +285,7 @@ def figures(prob: ac.ControlProblem, designs: Mapping[str, ac.Design] | None,
         raise ValueError("evaluations must name at least one Evaluation")
     designs = {n: e.design for n, e in evaluations.items()} if designs is None else designs
     out = {"templates": templates_figure(prob)}
-    bset = ac.design_bounds(prob)
+    bset = nichols_bounds(prob)
     for name, ev in evaluations.items():
         d = designs.get(name, ev.design)
         out[f"{name}_nichols"] = nichols_figure(prob, d, bset)

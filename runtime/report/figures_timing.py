@@ -38,11 +38,13 @@ def figure_inputs(quick: bool = True, p: Any = None) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``p``, ``prob``, ``designs``, ``evaluations``, ``golubev``, ``bset``.
+        ``p``, ``prob``, ``designs``, ``evaluations``, ``golubev``, ``bset`` (the Nichols
+        figure's bounds, :func:`~trilayer.runtime.report.figures_control.nichols_bounds`).
     """
     from trilayer.runtime.model import identification
     from trilayer.runtime.model.params import paper as paper_parameters
     from trilayer.runtime.paper import actuator_control as ac
+    from trilayer.runtime.report import figures_control as fc
     from trilayer.runtime.report import reproduce as rp
 
     p = paper_parameters() if p is None else p
@@ -53,7 +55,7 @@ def figure_inputs(quick: bool = True, p: Any = None) -> dict[str, Any]:
     evaluations["automatic"] = ac.evaluate(prob, automatic)
     return {"p": p, "prob": prob, "designs": {"paper": paper, "automatic": automatic},
             "evaluations": evaluations, "golubev": identification.golubev(p),
-            "bset": ac.design_bounds(prob)}
+            "bset": fc.nichols_bounds(prob)}
 
 
 def figure_builders(inputs: Mapping[str, Any]) -> dict[str, Callable[[], Any]]:
