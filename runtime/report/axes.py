@@ -3,21 +3,49 @@ the lean tick rule every report figure ends with."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from matplotlib.figure import Figure
-from matplotlib.ticker import LogLocator, MaxNLocator
+from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator
 
-__all__ = ["bode_axes", "lean_ticks"]
+__all__ = ["bode_axes", "lean_ticks", "decade_label"]
 
 #: Most major ticks on a linear axis of a report figure (each tick is several artists; the
 #: ticks are most of a figure's rendering time).
 MAX_TICKS = 6
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def decade_label(x: float, pos: int | None = None) -> str:
+    """Tick label of a logarithmic axis: ``"10⁻²"`` at a power of ten, else ``"%g"``.
+
+    The same text as matplotlib's default ``10^{-2}``, written with Unicode superscripts: plain
+    text, where the default's mathtext costs a parse of every label in every figure (about
+    25 ms per logarithmic axis).
+
+    Parameters
+    ----------
+    x : float
+        Tick value.
+    pos : int, optional
+        Tick position (unused; the :class:`~matplotlib.ticker.FuncFormatter` signature).
+
+    Returns
+    -------
+    str
+    """
+    if not x > 0:
+        return ""
+    e = round(math.log10(x))
+    return f"10{str(e).translate(_SUPERSCRIPT)}" if math.isclose(x, 10.0 ** e, rel_tol=1e-9) else f"{x:g}"
+
+
 def lean_ticks(fig: Figure) -> Figure:
-    """At most :data:`MAX_TICKS` major ticks on every linear axis of ``fig`` (log axes keep
-    their decades).
+    """At most :data:`MAX_TICKS` major ticks on every linear axis of ``fig``; log axes keep
+    their decades, labelled by :func:`decade_label`.
 
     Parameters
     ----------
@@ -32,6 +60,8 @@ def lean_ticks(fig: Figure) -> Figure:
         for axis in (ax.xaxis, ax.yaxis):
             if axis.get_scale() == "linear":
                 axis.set_major_locator(MaxNLocator(MAX_TICKS, steps=[1, 2, 2.5, 5, 10]))
+            elif axis.get_scale() == "log":
+                axis.set_major_formatter(FuncFormatter(decade_label))
     return fig
 
 

@@ -116,7 +116,9 @@ def figure_png(figure: Any, dpi: int = 110) -> bytes:
 
     The figure is saved at its own size (the figure modules set their margins with
     ``subplots_adjust``; ``bbox_inches="tight"`` would draw every figure twice) with zlib level 3
-    (about half the encoding time of the default level 6 for some 8 % more bytes).
+    (about half the encoding time of the default level 6 for some 8 % more bytes), its text
+    rendered without font hinting (matplotlib 3.11 loads and hints every glyph one at a time:
+    hinting is some 40 % of a text-heavy figure's drawing time, for no visible gain at 110 dpi).
 
     Parameters
     ----------
@@ -128,8 +130,11 @@ def figure_png(figure: Any, dpi: int = 110) -> bytes:
     -------
     bytes
     """
+    import matplotlib
+
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=dpi, pil_kwargs={"compress_level": 3})
+    with matplotlib.rc_context({"text.hinting": "no_hinting"}):
+        figure.savefig(buffer, format="png", dpi=dpi, pil_kwargs={"compress_level": 3})
     return buffer.getvalue()
 
 
