@@ -99,6 +99,11 @@ def test_m_contours_are_closed_loop_magnitudes():
         assert x[ok].min() < -360 and x[ok].max() > 0  # copies cover the whole view
 
 
+def _pairs(coll):
+    """The two-point segments of a collection's polylines, ``(n, 2, 2)``."""
+    return np.concatenate([np.stack([p[:-1], p[1:]], axis=1) for p in coll.get_segments()])
+
+
 def test_plot_bounds_draws_the_bound_edges(template):
     b = bound(template.points[:, 2], template.nominal[2], "stability", 1.2, PHASES).with_omega(10.0)
     fig, ax = nc.plot_bounds(b, mag_range_db=(-30, 30), grid=False)
@@ -114,8 +119,8 @@ def test_plot_bounds_draws_the_bound_edges(template):
     below = next(c for c in ax.collections if c.get_gid() == "bound_below")
     assert above.get_linestyle()[0][1] is None and below.get_linestyle()[0][1] is not None
     for coll, side in ((above, 0), (below, 1)):
-        segs = np.asarray(coll.get_segments())
-        assert segs.shape[0] > 50 and segs.shape[1:] == (2, 2)
+        segs = _pairs(coll)
+        assert segs.shape[0] > 50 and len(coll.get_segments()) < segs.shape[0] / 10  # few long curves
         for x, y in segs.reshape(-1, 2):
             k = int(np.argmin(np.abs(PHASES - x)))
             assert PHASES[k] == pytest.approx(x, abs=1e-9)
@@ -125,7 +130,9 @@ def test_plot_bounds_draws_the_bound_edges(template):
     lo = b.intervals[..., 0]
     n_fin = np.isfinite(lo).sum(axis=1)
     expected = int(np.sum(np.minimum(n_fin[:-1], n_fin[1:]) * (n_fin[:-1] == n_fin[1:])))
-    assert len(above.get_segments()) == expected
+    assert _pairs(above).shape[0] == expected
+    np.testing.assert_array_equal(np.unique(_pairs(above).reshape(-1, 4), axis=0),
+                                  np.unique(nc.bound_segments(b)[0].reshape(-1, 4), axis=0))
     # a BoundSet draws its combined bounds, each labelled at its curve, never one legend entry each
     bs = bounds(template, template.nominal, [sp.robust_stability(1.2), sp.output_disturbance(0.5, band=(0, 5))], OMEGA, PHASES)
     fig, ax = nc.plot_bounds(bs)
@@ -177,12 +184,12 @@ def test_plot_loop_widens_the_phase_view_past_zero():
     fig, ax = nc.plot_bounds(bound(np.array([1.0 + 0j, 1.2 + 0j]), 1.0 + 0j, "stability", 1.2, PHASES),
                              grid=False)
     above = next(c for c in ax.collections if c.get_gid() == "bound_above")
-    before = np.asarray(above.get_segments())
+    before = _pairs(above)
     nc.plot_loop(resp, w, ax=ax, grid=False)
     assert ax.get_xlim()[1] >= 40.0
     # the bound is periodic in phase: its curves repeat every 360 deg, unchanged in dB, and a
     # copy reaches past the loop's largest phase
-    after = np.asarray(above.get_segments()).reshape(-1, *before.shape)
+    after = _pairs(above).reshape(-1, *before.shape)
     offset = after - before[None]
     np.testing.assert_allclose(offset[..., 1], 0.0)
     shift = offset[:, 0, 0, 0]

@@ -29,7 +29,7 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch
+from matplotlib.patches import Patch, Polygon
 from matplotlib.ticker import LogLocator
 
 from .checks import FrequencyCheck
@@ -108,7 +108,7 @@ def add_nichols_grid(ax: Axes, m_db: Sequence[float] = M_CONTOURS_DB) -> None:
         phase, mag = _m_contour(float(m))
         xs = np.concatenate([np.append(phase + s, np.nan) for s in shifts])
         ys = np.tile(np.append(mag, np.nan), shifts.size)
-        ax.plot(xs, ys, "-", color="0.6", lw=0.6, zorder=0.5, gid="m_contour")
+        ax.add_artist(Line2D(xs, ys, color="0.6", lw=0.6, zorder=0.5, gid="m_contour"))  # no autoscale
         # label candidates: the visible points, the right-most of the (-360, 0] copy first,
         # then the rest of that copy, then the other copies (skipped where labels would collide)
         order = np.argsort(-np.where(np.isfinite(phase), phase, -np.inf))
@@ -323,15 +323,39 @@ def bound_segments(b: Bound) -> tuple[np.ndarray, np.ndarray]:
     x = b.phases_deg
     out = []
     for side in (0, 1):
-        ends = b.intervals[..., side]
-        ends = np.sort(np.where(np.isfinite(ends), ends, np.nan), axis=1)  # NaN last
-        count = np.sum(np.isfinite(ends), axis=1)
-        ok = np.isfinite(ends[:-1]) & np.isfinite(ends[1:]) & (count[:-1] == count[1:])[:, None]
+        ends, ok = _bound_ends(b, side)
         i, j = np.nonzero(ok)
         seg = np.empty((i.size, 2, 2))
         seg[:, 0, 0], seg[:, 1, 0] = x[i], x[i + 1]
         seg[:, 0, 1], seg[:, 1, 1] = ends[i, j], ends[i + 1, j]
         out.append(seg)
+    return out[0], out[1]
+
+
+def _bound_ends(b: Bound, side: int) -> tuple[np.ndarray, np.ndarray]:
+    """The finite ends of one side (0 lower, 1 upper) per phase, sorted (NaN last), and which
+    (phase i, branch j) are joined to (i + 1, j): ``(n_phase, n_branch)``, ``(n_phase - 1, n_branch)``."""
+    ends = b.intervals[..., side]
+    ends = np.sort(np.where(np.isfinite(ends), ends, np.nan), axis=1)  # NaN last
+    count = np.sum(np.isfinite(ends), axis=1)
+    ok = np.isfinite(ends[:-1]) & np.isfinite(ends[1:]) & (count[:-1] == count[1:])[:, None]
+    return ends, ok
+
+
+def _bound_polylines(b: Bound) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The segments of :func:`bound_segments` joined into polylines, one per unbroken run of a
+    branch: a curve is one path (dashes run on along it, and a few paths draw at a fraction of
+    the cost of thousands of two-point ones). Lower ends first, then upper ends."""
+    x = b.phases_deg
+    out = []
+    for side in (0, 1):
+        ends, ok = _bound_ends(b, side)
+        lines = []
+        for j in range(ok.shape[1]):
+            step = np.diff(np.r_[0, ok[:, j].astype(np.int8), 0])
+            for i0, i1 in zip(np.flatnonzero(step == 1), np.flatnonzero(step == -1)):  # segments i0..i1-1
+                lines.append(np.column_stack([x[i0:i1 + 1], ends[i0:i1 + 1, j]]))
+        out.append(lines)
     return out[0], out[1]
 
 
@@ -387,9 +411,9 @@ def plot_bounds(
         if shade and b.phases_deg.size >= 2:
             forbidden = ~b.allows_on_grid(mags[:, None])  # (n_mag, n_phase), exact at grid phases
             ax.contourf(b.phases_deg, mags, forbidden.astype(float), levels=[0.5, 1.5], colors=[color], alpha=0.15)
-        above, below = bound_segments(b)
         text = labels[i] if labels is not None else (_label(b.omega) if b.omega is not None else b.spec)
         texts.append(text)
+        above, below = _bound_polylines(b)
         ax.add_collection(LineCollection(above, colors=[color], linewidths=1.5, linestyles="solid",
                                          label=text, gid="bound_above"), autolim=False)
         ax.add_collection(LineCollection(below, colors=[color], linewidths=1.5, linestyles="dashed",
@@ -434,13 +458,12 @@ def _repeat_bounds(ax: Axes) -> None:
     for coll in ax.collections:
         if coll.get_gid() not in ("bound_above", "bound_below") or not len(coll.get_segments()):
             continue
-        segs = np.asarray(coll.get_segments())
-        base = getattr(coll, "_base_segments", segs)
+        base = getattr(coll, "_base_segments", None) or coll.get_segments()
         coll._base_segments = base
-        lo, hi = base[..., 0].min(), base[..., 0].max()
+        lo = min(p[:, 0].min() for p in base)
+        hi = max(p[:, 0].max() for p in base)
         shifts = 360.0 * np.arange(np.floor((x0 - hi) / 360.0), np.ceil((x1 - lo) / 360.0) + 1.0)
-        copies = base[None] + np.stack([shifts, np.zeros_like(shifts)], -1)[:, None, None, :]
-        coll.set_segments(copies.reshape(-1, 2, 2))
+        coll.set_segments([p + (shift, 0.0) for shift in shifts for p in base])
 
 
 def _loop_nichols(loop: Any, omega: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -591,18 +614,7 @@ def plot_member_loops(members: np.ndarray, omega: np.ndarray, ax: Axes, style: s
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
     nx, ny = (int(c) for c in cells)
     gx, gy = (phase - x0) * (nx / (x1 - x0)), (mag - y0) * (ny / (y1 - y0))  # in cells
-    # densify each segment to about one point per cell it crosses (at most 64), so the swept
-    # region has no gaps where the loops move fast (resonances)
-    dx, dy = np.diff(gx, axis=1).ravel(), np.diff(gy, axis=1).ravel()
-    n_sub = np.clip(np.ceil(np.maximum(np.abs(dx), np.abs(dy))), 1, 64).astype(np.intp)
-    seg = np.repeat(np.arange(n_sub.size), n_sub)
-    t = (np.arange(seg.size) - np.repeat(np.cumsum(n_sub) - n_sub, n_sub)) / n_sub[seg]
-    start_x, start_y = gx[:, :-1].ravel(), gy[:, :-1].ravel()
-    fx, fy = start_x[seg] + dx[seg] * t, start_y[seg] + dy[seg] * t
-    inside = (fx >= 0) & (fx < nx) & (fy >= 0) & (fy < ny)
-    hit = np.zeros(nx * ny, dtype=bool)
-    hit[fy[inside].astype(np.intp) * nx + fx[inside].astype(np.intp)] = True
-    hit = hit.reshape(ny, nx)
+    hit = _swept_cells(gx, gy, nx, ny)
     grown = hit.copy()  # grown by one cell: neighbouring members' loops close up into one region
     grown[1:] |= hit[:-1]
     grown[:-1] |= hit[1:]
@@ -613,6 +625,27 @@ def plot_member_loops(members: np.ndarray, omega: np.ndarray, ax: Axes, style: s
     rgba[..., 3] = 0.35 * grown
     return ax.imshow(rgba, extent=(x0, x1, y0, y1), origin="lower", aspect="auto",
                      interpolation="nearest", zorder=1, gid="member_envelope")
+
+
+def _swept_cells(gx: np.ndarray, gy: np.ndarray, nx: int, ny: int) -> np.ndarray:
+    """``(ny, nx)`` mask of the raster cells the polylines (rows of ``gx``, ``gy``, in cell units)
+    pass through: each segment densified to about one point per cell it crosses (at most 64),
+    so the swept region has no gaps where the loops move fast (resonances). Densified points
+    beyond the raster are clipped onto a one-cell border that is cut off (no masking pass);
+    float32 (a cell is far above its rounding)."""
+    gx, gy = gx.astype(np.float32), gy.astype(np.float32)
+    dx, dy = np.diff(gx, axis=1).ravel(), np.diff(gy, axis=1).ravel()
+    n_sub = np.clip(np.ceil(np.maximum(np.abs(dx), np.abs(dy))), 1, 64).astype(np.intp)
+    first = np.cumsum(n_sub) - n_sub
+    k = (np.arange(first[-1] + n_sub[-1]) - np.repeat(first, n_sub)).astype(np.float32)
+    inv = (1.0 / n_sub).astype(np.float32)
+    fx = np.repeat(gx[:, :-1].ravel(), n_sub) + np.repeat(dx * inv, n_sub) * k
+    fy = np.repeat(gy[:, :-1].ravel(), n_sub) + np.repeat(dy * inv, n_sub) * k
+    np.clip(fx, -1.0, nx, out=fx)
+    np.clip(fy, -1.0, ny, out=fy)
+    hit = np.zeros((ny + 2) * (nx + 2), dtype=bool)  # cells -1 .. n, as indices 0 .. n + 1
+    hit[(fy + 1.0).astype(np.intp) * (nx + 2) + (fx + 1.0).astype(np.intp)] = True
+    return hit.reshape(ny + 2, nx + 2)[1:-1, 1:-1]
 
 
 def _nearest_index(values: np.ndarray, target: float, what: str) -> int:
@@ -749,8 +782,8 @@ def _loop_template(ax: Axes, template: Template, k: int, w: np.ndarray, phase: n
     ring = keep[nichols_boundary(rel_phase[keep], rel_mag[keep])]
     ring = np.r_[ring, ring[:1]]
     x, y = p0 + rel_phase[ring], m0 + rel_mag[ring]
-    ax.fill(x, y, fc=matplotlib.colors.to_rgba(color, 0.18), ec=color, lw=1.2, zorder=3,
-            gid="loop_template")
+    ax.add_artist(Polygon(np.column_stack([x, y]), closed=True, fc=matplotlib.colors.to_rgba(color, 0.18),
+                          ec=color, lw=1.2, zorder=3, gid="loop_template"))  # the view is set: no autoscale
     ax.plot([p0], [m0], "o", mfc="white", mec=color, ms=5, zorder=4.6, gid="template_nominal")
 
 
