@@ -584,7 +584,8 @@ def _alpha_loop(simplices: np.ndarray, keep: np.ndarray, pts: np.ndarray) -> np.
     kept = np.where(cw[:, None], kept[:, [0, 2, 1]], kept)
     edges = np.concatenate([kept[:, [0, 1]], kept[:, [1, 2]], kept[:, [2, 0]]])
     key = np.sort(edges, axis=1)
-    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    key = key[:, 0].astype(np.int64) * pts.shape[0] + key[:, 1]  # one integer per undirected edge
+    _, inv, counts = np.unique(key, return_inverse=True, return_counts=True)  # (1-D: 5x np.unique(axis=0))
     boundary = edges[counts[inv.ravel()] == 1]
     nxt: dict[int, int] = {}
     for u, v in boundary:
