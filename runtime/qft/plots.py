@@ -620,9 +620,9 @@ def plot_member_loops(members: np.ndarray, omega: np.ndarray, ax: Axes, style: s
     grown[:-1] |= hit[1:]
     grown[:, 1:] |= hit[:, :-1]
     grown[:, :-1] |= hit[:, 1:]
-    rgba = np.zeros((ny, nx, 4))
-    rgba[..., :3] = matplotlib.colors.to_rgb(color)
-    rgba[..., 3] = 0.35 * grown
+    rgba = np.zeros((ny, nx, 4), dtype=np.uint8)  # 8-bit: no float conversion when drawn
+    rgba[..., :3] = np.round(255 * np.array(matplotlib.colors.to_rgb(color)))
+    rgba[..., 3] = np.where(grown, round(0.35 * 255), 0)
     return ax.imshow(rgba, extent=(x0, x1, y0, y1), origin="lower", aspect="auto",
                      interpolation="nearest", zorder=1, gid="member_envelope")
 
