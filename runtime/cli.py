@@ -1,4 +1,4 @@
-"""The ``trilayer`` command line: ``derive``, ``reproduce`` and ``bench``.
+"""The ``trilayer`` command line: ``derive``, ``reproduce``, ``bench``, ``shape``, ``verify`` and ``frontier``.
 
 Only this module is imported to parse the command line: every sub-command's module (sympy for
 ``derive``, the model and QFT for ``reproduce`` and ``bench``) is imported when that command runs,
@@ -49,6 +49,61 @@ def _bench(args: argparse.Namespace) -> int:
     return bench.main(args)
 
 
+def _shape(args: argparse.Namespace) -> int:
+    from trilayer.runtime.paper import shaping
+
+    return shaping.main(args)
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from trilayer.runtime import verify
+
+    return verify.main(args)
+
+
+def _add_verify(commands: argparse._SubParsersAction) -> None:
+    parser = commands.add_parser("verify", help="check a design.json on N members drawn from its uncertainty box",
+                                 description="Sampled study: the design's closed-loop specs on N members of the "
+                                             "Eq. (11) x tip-mass box (Sobol or random), in chunks, here or on Dask.")
+    parser.add_argument("design", metavar="DESIGN.json", help="a design.json written by trilayer reproduce")
+    parser.add_argument("-n", "--members", type=_positive_int, default=10**4, metavar="N",
+                        help="members drawn from the box (default 10000)")
+    parser.add_argument("--chunk", type=_positive_int, default=2000, metavar="C",
+                        help="members per chunk: bounds the memory (default 2000)")
+    parser.add_argument("--sampling", choices=("sobol", "random"), default="sobol",
+                        help="scrambled Sobol points (default) or seeded pseudo-random points")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the sampling (default 0)")
+    parser.add_argument("--n-omega", type=_positive_int, default=400, metavar="K",
+                        help="log-spaced frequencies over 1e-2..2e5 rad/s (default 400)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks on this Dask scheduler (tcp://...)")
+    where.add_argument("--workers", type=_positive_int, metavar="N",
+                       help="run the chunks on a local Dask cluster of N worker processes")
+    parser.add_argument("--json", type=pathlib.Path, default=None, metavar="FILE",
+                        help="also write the worst cases as JSON to FILE")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.set_defaults(handler=_verify)
+
+
+def _frontier(args: argparse.Namespace) -> int:
+    from trilayer.runtime.report import buildable_sections
+
+    return buildable_sections.frontier_main(args)
+
+
+def _add_frontier(commands: argparse._SubParsersAction) -> None:
+    parser = commands.add_parser("frontier", help="the cost-of-feedback frontier under the hardware limits",
+                                 description="Least noise amplification of a stable controller meeting "
+                                             "the disturbance band at each demand, for the plant and the "
+                                             "[hardware] table of --params (about 15 CPU-s).")
+    parser.add_argument("--params", default=None, metavar="FILE",
+                        help="TOML parameter file with an optional [hardware] table (see "
+                             "trilayer.runtime.model.hardware); default: the paper and the documented defaults")
+    parser.add_argument("--json", type=pathlib.Path, default=None, metavar="FILE",
+                        help="also write the frontier as JSON to FILE (checked before the run)")
+    parser.set_defaults(handler=_frontier)
+
+
 def _add_derive(commands: argparse._SubParsersAction) -> None:
     parser = commands.add_parser("derive", help="regenerate (or --check) the emitted code in generated/",
                                  description="Derive every closed form with sympy and emit generated/.")
@@ -73,15 +128,15 @@ def _add_reproduce(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--params", default=None, metavar="FILE",
                         help="TOML parameter file (see trilayer.runtime.model.params.load); default: "
                              "the paper's Tables 1 and 3")
-    parser.add_argument("--quick", action="store_true",
-                        help="reduced sampling: 50 instead of 500 random family members in the final "
-                             "verification (the design is the full one); same artefacts")
     parser.add_argument("--notebooks", action="store_true",
                         help="also execute the notebooks (source checkout) and publish them as "
                              "notebooks/*.html linked from the report (opt-in: costs their run time; "
                              "needs the notebooks extra)")
     parser.add_argument("--debug", action="store_true",
                         help="show the traceback when a stage fails (default: one line)")
+    parser.add_argument("--certify", action="store_true",
+                        help="also certify both designs over the whole uncertainty box and every frequency "
+                             "(about 100 CPU-s per design; design.json gains the certified verdicts)")
     parser.set_defaults(handler=_reproduce)
 
 
@@ -97,10 +152,34 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--repeats", type=_positive_int, default=None, metavar="K",
                         help="timed runs per path, median reported (default 5; 3 with --quick)")
     parser.add_argument("--profile", action="store_true",
-                        help="instead: profile one `trilayer reproduce` (with --quick, the quick "
-                             "run) into a temporary folder and print the top of cProfile, sorted "
-                             "by cumulative time")
+                        help="instead: profile one `trilayer reproduce` into a temporary folder "
+                             "and print the top of cProfile, sorted by cumulative time")
     parser.set_defaults(handler=_bench)
+
+
+def _add_shape(commands: argparse._SubParsersAction) -> None:
+    parser = commands.add_parser("shape", help="write the interactive QFT loop-shaping page (one HTML file)",
+                                 description="Write one self-contained HTML page (no server, no network) "
+                                             "to shape the controller in the browser: Nichols chart with "
+                                             "the QFT bounds, draggable poles, zeros and gain, bound "
+                                             "violations and closed-loop envelopes; export as JSON "
+                                             "(Controller.from_json) or a python-control expression.")
+    parser.add_argument("source", nargs="?", default="actuator", metavar="DESIGN.json|PROBLEM",
+                        help="a design.json of trilayer reproduce, a controller JSON exported by the "
+                             "page, or a problem name: actuator (alias paper; the paper's problem "
+                             "from its Eq. (40)/(41) design; default) or a QFT gallery problem "
+                             "(horowitz_sidi, toolbox_ex1, ...: see trilayer.runtime.qft.gallery)")
+    parser.add_argument("--out", default="shaping.html", metavar="FILE",
+                        help="HTML file to write, whole or not at all (default ./shaping.html)")
+    parser.add_argument("--params", default=None, metavar="FILE",
+                        help="TOML parameter file of the model (default: the paper's Tables 1 and 3)")
+    parser.add_argument("--members", type=_positive_int, default=40, metavar="N",
+                        help="random family members besides the box vertices in the closed-loop "
+                             "envelopes (default 40)")
+    parser.add_argument("--points", type=_positive_int, default=400, metavar="N",
+                        help="log-spaced frequencies of the loop and envelopes, 1e-3..2e5 rad/s, "
+                             "plus the design frequencies (default 400)")
+    parser.set_defaults(handler=_shape)
 
 
 def _positive_int(text: str) -> int:
@@ -129,6 +208,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_derive(commands)
     _add_reproduce(commands)
     _add_bench(commands)
+    _add_shape(commands)
+    _add_verify(commands)
+    _add_frontier(commands)
     return parser
 
 

@@ -19,10 +19,16 @@ It runs
    the merit function ``log10(cost) + 10 sum(v) + sum(v**2)`` (``v`` the margin shortfalls in
    dB) and keeps the nominal loop stable; otherwise the sector is halved (a trust region).
    Right half-plane zeros of the LP numerator are reflected into the left half-plane;
-2. a *local refinement* (Nelder-Mead from the LP result, the seed and deterministic
-   perturbations) over the gain, poles and zeros of the controller in log coordinates (zeta as
-   a logit), minimising the same merit function, with a graded barrier on nominal instability
-   for rational plants (spectral abscissa of the closed-loop matrix);
+2. a *local refinement* (from the LP result, the seed and deterministic perturbations) over
+   the gain, poles and zeros of the controller in log coordinates (zeta as a logit), inside a
+   search box (corner frequencies within a factor 100 of the design band, damping ratios in
+   [0.005, 0.995], the gain within e^25 of its start: no degenerate controllers), on the
+   vectorised merit of :mod:`~trilayer.runtime.qft.merit` (many candidates per numpy call):
+   an SQP with batched finite-difference Jacobians (kept where it lowers the merit), then a
+   Nelder-Mead polish of the same merit function. The stability barrier works for every plant
+   kind: the Nyquist count of the nominal loop on a fixed dense grid, graded by the spectral
+   abscissa (rational plants) or the adaptive Nyquist count (callable plants) where the
+   count says unstable or cannot resolve the curve;
 3. an exact *verification* with ``Bound.allows`` at every design frequency, the last
    (high-frequency) bound on a dense grid above the last design frequency (failures there are
    added to the design frequencies and the loop is reshaped, ``dense_rounds``), the given
@@ -57,6 +63,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -68,8 +75,10 @@ from .checks import check_frequency_specs
 from .controller import Controller
 from .elements import ComplexPole, ComplexZero, Element, Gain, Integrator, Notch, RealPole, RealZero, SecondOrder
 from .realisation import series, state_space_arrays, unity_feedback_matrix, well_scaled_realisation
+from .merit import (LoopMerit, ParametricController, nyquist_grid, origin_poles_of, rhp_poles_of, sqp_refine,
+                    winding_count)
 from .stability import closed_loop_stability
-from .validation import check_real, nominal_response, real_array, complex_array
+from .validation import check_real, complex_array, nominal_response, real_array, zeros_poles_gain
 
 __all__ = [
     "bound_margins",
@@ -97,11 +106,13 @@ class _BoundTable:
     labels: tuple  # spec names per frequency
     components: tuple = ()  # per frequency: the original bounds that were intersected
 
-    def margins(self, loop: np.ndarray) -> np.ndarray:
+    def margins(self, loop: np.ndarray, smooth: bool = False) -> np.ndarray:
         """Signed distance in dB of the nominal loop values ``loop[..., i]`` (at ``omega[i]``)
         to the edge of the allowed region: > 0 inside, < 0 outside (the distance to the
         nearest allowed interval). Between two grid phases the smaller of the two margins is
-        taken, so a positive margin never claims more than the grid computed."""
+        taken, so a positive margin never claims more than the grid computed. ``smooth``:
+        linear interpolation in phase between the two instead (continuous in the loop value:
+        the optimiser's constraints; the verdict never uses it)."""
         with np.errstate(divide="ignore"):
             mag_raw = 20.0 * np.log10(np.abs(loop))
         mag = np.clip(mag_raw, -1e6, 1e6)  # keeps inf - inf out of the interval arithmetic
@@ -120,11 +131,35 @@ class _BoundTable:
         beyond = k >= n_p
         k = np.where(beyond, 0, k)  # between the last grid phase and the first one + 360
         f = np.broadcast_to(np.arange(self.omega.size), mag.shape)
-        m = np.minimum(self._signed(f, j, mag), self._signed(f, k, mag))
+        m_j = np.clip(self._signed(f, j, mag), -_CAP_DB, _CAP_DB)
+        m_k = np.clip(self._signed(f, k, mag), -_CAP_DB, _CAP_DB)
+        if smooth:
+            gap = np.mod(grid[k] - grid[j], 360.0)
+            t = np.where(gap > 0, np.mod(ph - grid[j], 360.0) / np.where(gap > 0, gap, 1.0), 0.0)
+            m = (1.0 - t) * m_j + t * m_k
+        else:
+            m = np.minimum(m_j, m_k)
         if not cyclic:
             m = np.where(beyond & ~on_grid, -_CAP_DB, m)
         m = np.where(np.isnan(mag_raw), -_CAP_DB, m)
         return np.clip(m, -_CAP_DB, _CAP_DB)
+
+    def exact_margins(self, loop: np.ndarray) -> np.ndarray:
+        """:meth:`margins` from each bound's own ``margin_db`` (exact at any phase for bounds
+        with a closed form, the grid rule otherwise): the sign agrees with ``Bound.allows``.
+        One call per frequency, vectorised over the leading axes."""
+        loop = np.asarray(loop, complex)
+        out = np.full(loop.shape, -_CAP_DB)
+        ok = np.isfinite(loop) & (loop != 0)
+        with np.errstate(divide="ignore"):
+            mag = np.where(ok, 20.0 * np.log10(np.where(ok, np.abs(loop), 1.0)), 0.0)
+        ph = np.degrees(np.angle(loop))
+        for f, b in enumerate(self.bounds):
+            if not hasattr(b, "margin_db"):  # a Bound-like object without it: the grid rule
+                out[..., f] = self.margins(loop)[..., f]
+                continue
+            out[..., f] = np.where(ok[..., f], b.margin_db(ph[..., f], mag[..., f]), -_CAP_DB)
+        return np.clip(np.nan_to_num(out, nan=-_CAP_DB, neginf=-_CAP_DB), -_CAP_DB, _CAP_DB)
 
     def _signed(self, f: np.ndarray, j: np.ndarray, mag: np.ndarray) -> np.ndarray:
         # empty (padding) intervals [+inf, -inf] give -inf, so no mask is needed
@@ -289,7 +324,8 @@ def bound_margins(bounds: Sequence[Any], loop_values: Any) -> np.ndarray:
     numpy.ndarray
         Signed margin per frequency: > 0 allowed (distance to the nearest edge of the allowed
         interval, dB), < 0 forbidden (distance to the nearest allowed interval), clipped to
-        +-120 dB. Between grid phases the smaller of the neighbouring margins is used.
+        +-120 dB. From each bound's ``Bound.margin_db``: exact at any phase for bounds that
+        carry their closed form, so the sign agrees with ``Bound.allows``.
     """
     table = _bound_table(bounds)
     lv = complex_array("loop_values", loop_values)
@@ -299,7 +335,7 @@ def bound_margins(bounds: Sequence[Any], loop_values: Any) -> np.ndarray:
         raise ValueError(
             f"loop_values must end with the {table.omega.size} bound frequencies, got {lv.shape}"
         )
-    return table.margins(lv)
+    return table.exact_margins(lv)
 
 
 # --------------------------------------------------------------------------------------------
@@ -334,6 +370,10 @@ class LoopShapeResult:
         ``(stage, cost, worst margin dB)`` after each stage.
     message : str
         Human-readable summary.
+    verified_omega : numpy.ndarray
+        Every frequency (rad/s) at which the verdict checked the nominal loop: the design
+        frequencies (``Bound.allows``), the dense high-frequency tail (the last bound) and the
+        dense grids of the nominal ``specs`` check, sorted and distinct.
     """
 
     controller: Controller
@@ -346,36 +386,62 @@ class LoopShapeResult:
     cost: float
     history: tuple
     message: str
+    verified_omega: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
 
 def default_structure(
     omega_min: float,
     omega_max: float,
     *,
-    n_poles: int = 2,
-    n_zeros: int = 1,
-    integrator: bool = True,
+    n_poles: int | None = None,
+    n_zeros: int | None = None,
+    integrator: bool | None = None,
+    plant: Any = None,
 ) -> Controller:
     """A seed controller: gain, optional integrator, real zeros spread over the design band and
-    real poles above it.
+    real poles above it, chosen from the plant when it is given.
 
     Parameters
     ----------
     omega_min, omega_max : float
         Design frequency band (rad/s).
-    n_poles, n_zeros : int
-        Numbers of real poles (besides the integrator) and real zeros.
-    integrator : bool
-        Include ``1/s``.
+    n_poles, n_zeros : int, optional
+        Numbers of real poles (besides the integrator) and real zeros. Default from the plant:
+        one lead zero per order of the plant's relative degree beyond one (at least one, at
+        most two), one more for an integrator; as many poles as zeros plus one (a strictly
+        proper loop rolls off beyond the last bound), plus one when the plant has a lightly
+        damped pole (damping < 0.1: gain stabilisation of the mode). Without a plant: 2 and 1.
+    integrator : bool, optional
+        Include ``1/s``. Default: only when the plant has no pole at the origin (a type-1
+        plant already rejects constant disturbances); True without a plant.
+    plant : control.LTI or callable, optional
+        The nominal plant (or ``omega -> P0(j omega)``): its type and relative degree are read
+        from its poles (python-control systems) or from the slope of ``|P0|`` three decades
+        outside the design band (callables).
 
     Returns
     -------
     Controller
+
+    Examples
+    --------
+    >>> import control
+    >>> from trilayer.runtime import qft
+    >>> P = control.tf([1.0], [1.0, 1.0, 0.0])  # type 1, relative degree 2
+    >>> [type(e).__name__ for e in qft.default_structure(0.1, 10.0, plant=P).elements]
+    ['Gain', 'RealZero', 'RealPole', 'RealPole']
     """
     lo = check_real("omega_min", omega_min, positive=True)
     hi = check_real("omega_max", omega_max, positive=True)
     if hi <= lo:
         raise ValueError(f"omega_max must exceed omega_min, got {omega_min!r}, {omega_max!r}")
+    kind, rel, light = _plant_shape(plant, lo, hi) if plant is not None else (0, 1, False)
+    if integrator is None:
+        integrator = kind == 0
+    if n_zeros is None:
+        n_zeros = min(max(rel - 1, 1), 2) + (1 if integrator and plant is not None else 0)
+    if n_poles is None:
+        n_poles = (n_zeros + 1 + (1 if light else 0)) if plant is not None else 2
     for name, v in (("n_poles", n_poles), ("n_zeros", n_zeros)):
         if not isinstance(v, (int, np.integer)) or v < 0:
             raise ValueError(f"{name} must be an integer >= 0, got {v!r}")
@@ -387,6 +453,25 @@ def default_structure(
     els += [RealZero(float(w)) for w in np.geomspace(lo, hi, n_zeros + 2)[1:-1]] if n_zeros else []
     els += [RealPole(float(w)) for w in np.geomspace(hi, 10 * hi, n_poles)] if n_poles else []
     return Controller(tuple(els))
+
+
+def _plant_shape(plant: Any, lo: float, hi: float) -> tuple[int, int, bool]:
+    """(type, relative degree, has a lightly damped pole) of a nominal plant."""
+    if isinstance(plant, control.LTI):
+        z, p, _ = zeros_poles_gain(plant, "plant", proper=False)
+        scale = max(1.0, float(np.abs(p).max())) if p.size else 1.0
+        at0 = np.abs(p) <= 1e-10 * scale
+        kind = int(at0.sum()) - int(np.sum(np.abs(z) <= 1e-10 * scale))
+        wn = np.abs(p[~at0])
+        light = bool(np.any((wn > 0) & (np.abs(p[~at0].real) < 0.1 * wn)))
+        return max(kind, 0), int(p.size - z.size), light
+    if not callable(plant):
+        raise TypeError(f"plant: expected a python-control system or a callable omega -> P0(j omega), "
+                        f"got {type(plant).__name__}")
+    w = np.array([lo * 1e-4, lo * 1e-3, hi * 1e3, hi * 1e4])
+    mag = np.abs(nominal_response(plant, w))
+    slope = np.log10(mag[[1, 3]] / mag[[0, 2]])  # decades of |P| per decade of omega
+    return max(int(round(-slope[0])), 0), max(int(round(-slope[1])), 0), False
 
 
 def feedback_cost(controller: Controller, omega_last: float) -> float:
@@ -429,7 +514,8 @@ def _closed_loop_poles(ctrl: tuple[np.ndarray, ...], plant: tuple[np.ndarray, ..
 class _Problem:
     """Bounds, nominal plant and the fixed parts of a design, with fast loop evaluation."""
 
-    def __init__(self, table: _BoundTable, plant: Any, margin_db: float, cost_from: float):
+    def __init__(self, table: _BoundTable, plant: Any, margin_db: float, cost_from: float,
+                 p_rhp: int = 0, p_origin: int = 0):
         self.table = table
         self.omega_last = cost_from  # the cost of feedback is measured from here on
         self.plant = plant
@@ -444,9 +530,45 @@ class _Problem:
 
         self.w_cost = _cost_grid(cost_from)
         self.w_eval = np.concatenate([table.omega, self.w_cost])
+        # the barrier's Nyquist count: open-loop poles of the plant in the right half-plane and
+        # at the origin (rational plants: from the realisation; callable plants: as given)
+        if rational:
+            poles = np.linalg.eigvals(self.plant_ss[0]) if self.plant_ss[0].size else np.zeros(0, complex)
+            scale = max(1.0, float(np.abs(poles).max())) if poles.size else 1.0
+            at0 = np.abs(poles) <= 1e-10 * scale
+            self.p_origin = int(at0.sum())
+            self.p_rhp = int(np.sum((poles.real > 0) & ~at0))
+            zeros = np.atleast_1d(control.zeros(plant)) if poles.size else np.zeros(0, complex)
+        else:
+            poles = zeros = None
+            self.p_rhp, self.p_origin = int(p_rhp), int(p_origin)
+        self.w_nyq = nyquist_grid(table.omega, poles, zeros)
+        self.p0_nyq = nominal_response(plant, self.w_nyq)
+
+    def merit_for(self, ctrl: Controller, fixed: Sequence[int]) -> LoopMerit:
+        """The vectorised merit of the free parameters of ``ctrl``."""
+        param = ParametricController(ctrl, fixed, (float(self.table.omega.min()), float(self.omega_last)))
+        w_min = float(self.table.omega.min())
+
+        def exact_unstable(x: np.ndarray) -> float:
+            c = param.build(x)
+            if self.plant_ss is not None:
+                alpha = self.spectral_abscissa(c)
+                return 0.0 if alpha < -1e-9 * w_min else max(alpha / w_min, 1e-3)
+            try:
+                rep = closed_loop_stability(self.plant, c, plant_unstable_poles=self.p_rhp,
+                                            plant_origin_poles=self.p_origin)
+            except ValueError:  # marginal: the Nyquist plot passes through -1
+                return 1e-3
+            return float(rep.unstable[0])
+
+        return LoopMerit(param, self.table.margins, lambda loop: self.table.margins(loop, smooth=True), self.p0, self.table.omega, self.w_cost, self.omega_last,
+                         self.w_nyq, self.p0_nyq, self.p_rhp + rhp_poles_of(ctrl),
+                         self.p_origin + origin_poles_of(ctrl), self.margin_db, exact_unstable)
 
     def margins(self, ctrl: Controller) -> np.ndarray:
-        return self.table.margins(self.p0 * ctrl.at_omega(self.table.omega))
+        """Exact margins (each bound's ``margin_db``) of the nominal loop with ``ctrl``."""
+        return self.table.exact_margins(self.p0 * ctrl.at_omega(self.table.omega))
 
     def cost(self, ctrl: Controller) -> float:
         return feedback_cost(ctrl, self.omega_last)
@@ -459,10 +581,13 @@ class _Problem:
                 _cost_from_values(g[n:], self.w_cost, self.omega_last))
 
     def stable_gains(self, ctrl: Controller, factors: np.ndarray) -> np.ndarray:
-        """Nominal stability of ``factor * ctrl`` for many factors at once (batched eigvals);
-        all True for callable plants (checked later by the Nyquist criterion)."""
+        """Nominal stability of ``factor * ctrl`` for many factors at once: batched eigenvalues
+        for rational plants, the Nyquist count on the barrier grid for callable plants."""
         if self.plant_ss is None:
-            return np.ones(factors.shape, bool)
+            base = self.p0_nyq * ctrl.at_omega(self.w_nyq)
+            n_cw, resolved = winding_count(1.0 + factors[:, None] * base[None, :],
+                                           self.p_origin + origin_poles_of(ctrl))
+            return resolved & (n_cw + self.p_rhp + rhp_poles_of(ctrl) == 0)
         a, b, c, d = series(well_scaled_realisation(ctrl), self.plant_ss)
         den = 1.0 + factors[:, None, None] * d[0, 0]
         acl = a[None] - factors[:, None, None] * (b @ c)[None] / den
@@ -474,8 +599,12 @@ class _Problem:
         if self.plant_ss is None:
             return None
         try:
-            p = _closed_loop_poles(well_scaled_realisation(ctrl), self.plant_ss)
+            with warnings.catch_warnings():  # an extreme candidate's realisation may overflow
+                warnings.simplefilter("ignore", RuntimeWarning)
+                p = _closed_loop_poles(well_scaled_realisation(ctrl), self.plant_ss)
         except (ValueError, np.linalg.LinAlgError):
+            return math.inf
+        if not np.all(np.isfinite(p)):
             return math.inf
         return float(np.max(p.real)) if p.size else -math.inf
 
@@ -688,47 +817,30 @@ def _lp_first_cut(prob: _Problem, ctrl: Controller, iterations: int, half_deg: f
 
 def _refine(prob: _Problem, ctrl: Controller, fixed: Sequence[int], maxiter: int,
             history: list, stage: str) -> Controller:
-    """Nelder-Mead over the free parameters (log coordinates) with an exact penalty on the
-    bound margins and a barrier on nominal instability (rational plants)."""
-    free = [i for i in range(len(ctrl.elements)) if i not in set(fixed)]
-    sizes = [ctrl.elements[i].to_params().size for i in free]
-    x0 = np.concatenate([ctrl.elements[i].to_params() for i in free] + [np.zeros(0)])
-    if x0.size == 0:
+    """Local refinement of the free parameters (log coordinates) on the vectorised merit
+    (:class:`~trilayer.runtime.qft.merit.LoopMerit`: exact penalty on the bound margins, cost
+    of feedback, Nyquist-count barrier on nominal instability for every plant kind): from a
+    start that meets its bounds an SQP (SLSQP inside the search box, value and Jacobians from
+    one batch of ``n + 1`` candidates), then a Nelder-Mead polish on the exact merit (the
+    conservative margins are only piecewise smooth)."""
+    merit = prob.merit_for(ctrl, fixed)
+    param = merit.param
+    if param.n == 0:
         return ctrl
-    w = prob.table.omega
-    lim_lo, lim_hi = math.log(w.min() * 1e-4), math.log(w.max() * 1e4)
-
-    def build(x: np.ndarray) -> Controller:
-        els = list(ctrl.elements)
-        pos = 0
-        for i, n in zip(free, sizes):
-            els[i] = ctrl.elements[i].from_params(x[pos: pos + n])
-            pos += n
-        return Controller(tuple(els))
-
-    omega_params = np.concatenate(
-        [np.zeros(0, bool)] + [_log_frequency_mask(ctrl.elements[i], n) for i, n in zip(free, sizes)]
-    )
-
-    def objective(x: np.ndarray) -> float:
-        xo = x[omega_params]
-        out = np.sum(np.maximum(0.0, xo - lim_hi) + np.maximum(0.0, lim_lo - xo)) * 100
-        if out > 0:
-            return 1e6 + out
-        c = build(x)
-        val = _merit(prob, c)
-        alpha = prob.spectral_abscissa(c)
-        if alpha is not None and alpha >= -1e-9 * w.min():
-            # graded barrier: unstable designs are worse than any stable one, and less unstable
-            # ones are better, so the simplex can walk back into the stable region
-            val += 100.0 + 10.0 * min(alpha / w.min(), 100.0)
-        return float(val)
-
-    best, f_best = x0, objective(x0)
-    for _ in range(3):  # restarts from the best point reset the simplex size
+    x0 = param.x0
+    best, f_best = x0, merit(x0)
+    budget = max(maxiter, 1)
+    x_sqp = sqp_refine(merit, best, max(10, budget // (4 * (param.n + 1))))
+    f_sqp = merit(x_sqp)
+    if f_sqp < f_best:
+        best, f_best = x_sqp, f_sqp
+    for _ in range(2):  # a Nelder-Mead restart from the best point resets the simplex size
+        left = budget - merit.calls
+        if left < 2 * param.n + 2:
+            break
         res = scipy.optimize.minimize(
-            objective, best, method="Nelder-Mead",
-            options={"maxiter": maxiter, "maxfev": maxiter, "xatol": 1e-4, "fatol": 1e-6,
+            merit, best, method="Nelder-Mead",
+            options={"maxiter": left, "maxfev": left, "xatol": 1e-4, "fatol": 1e-6,
                      "adaptive": True, "initial_simplex": _simplex(best, 0.3)},
         )
         gain = f_best - res.fun
@@ -736,26 +848,10 @@ def _refine(prob: _Problem, ctrl: Controller, fixed: Sequence[int], maxiter: int
             best, f_best = res.x, float(res.fun)
         if gain < 1e-4:  # a restart that no longer improves ends the refinement
             break
-    out = build(best)
+    out = param.build(best)
     sc = _score(prob, out)
     history.append((stage, float(10 ** sc[1]), float(sc[0] + prob.margin_db)))
     return out
-
-
-def _log_frequency_mask(element: Element, n: int) -> np.ndarray:
-    """Which refinement parameters of ``element`` are log-frequencies (the others are a log
-    gain or zeta logits)."""
-    if n == 0:
-        return np.zeros(0, bool)
-    if isinstance(element, Gain):
-        return np.array([False])
-    if isinstance(element, (ComplexZero, ComplexPole)):
-        return np.array([True, False])
-    if isinstance(element, SecondOrder):
-        return np.array([True, False, True, False])
-    if isinstance(element, Notch):
-        return np.array([True, False, False])
-    return np.ones(n, bool)
 
 
 def _simplex(x: np.ndarray, step: float) -> np.ndarray:
@@ -894,10 +990,10 @@ def shape_loop(
     if isinstance(plant, control.LTI) and not control.isctime(plant, strict=False):
         raise ValueError(f"plant must be a continuous-time system (dt = 0), got dt = {plant.dt!r}: "
                          "the bounds and the stability check are in s = j omega")
-    prob = _Problem(table, plant, margin_db, float(base.omega[-1]))
+    prob = _Problem(table, plant, margin_db, float(base.omega[-1]), plant_unstable_poles, plant_origin_poles)
     if structure is None:
         w_lo = float(table.omega.min())
-        structure = default_structure(w_lo, max(float(table.omega.max()), 10.0 * w_lo))
+        structure = default_structure(w_lo, max(float(table.omega.max()), 10.0 * w_lo), plant=plant)
     if not isinstance(structure, Controller):
         raise TypeError(f"structure must be a Controller, got {structure!r}")
     if any(not -len(structure.elements) <= i < len(structure.elements) for i in fixed):
@@ -926,7 +1022,7 @@ def shape_loop(
         rows = np.union1d(rows, np.searchsorted(dw, w_hi).clip(0, dw.size - 1))
         rows = rows[~np.isin(dw[rows], prob.table.omega)]
         table = _merge_tables(prob.table, _rows_at(dense_table[0], dw[rows], rows, "dense"))
-        prob = _Problem(table, plant, margin_db, float(base.omega[-1]))
+        prob = _Problem(table, plant, margin_db, float(base.omega[-1]), plant_unstable_poles, plant_origin_poles)
         best_s = _score_stable(prob, best, floor)  # rescored on the larger table
         history.append((f"dense[{round_}]", float(10 ** best_s[1]), float(best_s[0] + margin_db)))
     return _result(prob, best, history, active_db, plant_unstable_poles, plant_origin_poles,
@@ -991,6 +1087,10 @@ def _dense_failures(prob: _Problem, dense: _BoundTable, ctrl: Controller) -> np.
     """Mask of the dense frequencies where the nominal loop violates both bounds."""
     w = dense[0].omega
     loop = nominal_response(prob.plant, w) * ctrl.at_omega(w)
+    last = dense[0].bounds[0]  # every row is the last design frequency's bound
+    if hasattr(last, "margin_db") and np.all(np.isfinite(loop)) and np.all(loop != 0):
+        m = last.margin_db(np.degrees(np.angle(loop)), 20.0 * np.log10(np.abs(loop)))
+        return ~(m >= 0.0)  # exact, as Bound.allows
     return np.maximum(dense[0].margins(loop), dense[1].margins(loop)) < 0.0
 
 
@@ -1025,12 +1125,14 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
             dense: tuple[_BoundTable, _BoundTable], specs: tuple = ()) -> LoopShapeResult:
     table = prob.table
     loop = prob.p0 * ctrl.at_omega(table.omega)
-    margins = table.margins(loop)
+    margins = table.exact_margins(loop)
     allowed = table.allowed(loop)
     stable = _stable(prob, ctrl, p_rhp, p_origin)
     damped = _stable(prob, ctrl, p_rhp, p_origin, min_damping) if stable else False
     dense_fail = dense[0].omega[_dense_failures(prob, dense, ctrl)]
-    nominal_fail = [c for c in _nominal_checks(prob.plant, ctrl, specs) if not c.family_passed] if stable else []
+    nominal = _nominal_checks(prob.plant, ctrl, specs) if stable else ()
+    nominal_fail = [c for c in nominal if not c.family_passed]
+    verified = np.unique(np.concatenate([table.omega, dense[0].omega] + [np.ravel(c.omega) for c in nominal]))
     empty = np.array([not np.any(table.lo[f] <= table.hi[f]) for f in range(table.omega.size)])
     # per specification: which of the intersected bounds limits (or blocks) at each frequency
     active, blocking = [], []
@@ -1043,7 +1145,7 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
             continue
         for b in comps:
             one = _bound_table([b.with_omega(float(w))] if hasattr(b, "with_omega") else [b])
-            m = float(one.margins(loop[f: f + 1])[0])
+            m = float(one.exact_margins(loop[f: f + 1])[0])
             ok = bool(one.allowed(loop[f: f + 1])[0])
             if not ok:
                 feasible_b = bool(np.any(one.lo <= one.hi))
@@ -1054,7 +1156,8 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
     feasible = bool(np.all(allowed) and stable and damped and dense_fail.size == 0 and not nominal_fail)
     if feasible:
         msg = (f"feasible: all {table.omega.size} design frequencies and {dense[0].omega.size} dense "
-               f"frequencies satisfied, nominal loop stable, cost of feedback {prob.cost(ctrl):.4g} "
+               f"frequencies satisfied, nominal loop stable, verified at {verified.size} frequencies from "
+               f"{verified.min():.3g} to {verified.max():.3g} rad/s, cost of feedback {prob.cost(ctrl):.4g} "
                f"(high-frequency gain {ctrl.high_frequency_gain:.4g})")
     else:
         parts = []
@@ -1080,5 +1183,5 @@ def _result(prob: _Problem, ctrl: Controller, history: list, active_db: float, p
     return LoopShapeResult(
         controller=ctrl, feasible=feasible, stable=stable, omega=table.omega.copy(),
         margins_db=margins, active=active, blocking=blocking, cost=prob.cost(ctrl),
-        history=tuple(history), message=msg,
+        history=tuple(history), message=msg, verified_omega=verified,
     )
