@@ -230,6 +230,20 @@ def test_figures(prob, evals):
         assert all(np.any(np.all(pts == p, axis=1)) for p in xy)
 
 
+def test_nichols_bounds_are_the_design_bounds_at_the_shown_frequencies(prob):
+    """The Nichols figure computes its 8 bounds alone: bounds are per frequency, so they equal
+    those of a larger design set at the same frequencies."""
+    from trilayer.runtime.report.figures_control import NICHOLS_OMEGA
+
+    w = ac.DESIGN_OMEGA
+    assert np.array_equal(NICHOLS_OMEGA, w[::15]) and NICHOLS_OMEGA.size == 8
+    together = ac.design_bounds(prob, w[[0, 15, 30, 31]])
+    for k, i in enumerate((0, 15, 30, 31)):
+        alone = ac.design_bounds(prob, w[[i]]).combined[0]
+        assert alone.omega == together.combined[k].omega == w[i]
+        np.testing.assert_array_equal(alone.intervals, together.combined[k].intervals)
+
+
 def test_one_per_cell_keeps_one_member_per_sub_pixel_cell():
     from trilayer.runtime.report.figures_control import _one_per_cell
 
