@@ -232,7 +232,7 @@ def test_figures(prob, evals):
 
 def test_nichols_bounds_are_the_design_bounds_at_the_shown_frequencies(prob):
     """The Nichols figure computes its 8 bounds alone: bounds are per frequency, so they equal
-    those of a larger design set at the same frequencies."""
+    those of a larger design set at the same frequencies (to rounding)."""
     from trilayer.runtime.report.figures_control import NICHOLS_OMEGA
 
     w = ac.DESIGN_OMEGA
@@ -241,7 +241,7 @@ def test_nichols_bounds_are_the_design_bounds_at_the_shown_frequencies(prob):
     for k, i in enumerate((0, 15, 30, 31)):
         alone = ac.design_bounds(prob, w[[i]]).combined[0]
         assert alone.omega == together.combined[k].omega == w[i]
-        np.testing.assert_array_equal(alone.intervals, together.combined[k].intervals)
+        np.testing.assert_allclose(alone.intervals, together.combined[k].intervals, rtol=1e-12, atol=1e-12)
 
 
 def test_one_per_cell_keeps_one_member_per_sub_pixel_cell():

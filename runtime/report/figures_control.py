@@ -133,7 +133,7 @@ def templates_figure(prob: ac.ControlProblem) -> Figure:
 def nichols_bounds(prob: ac.ControlProblem) -> Any:
     """The design bounds the Nichols figure shows: :func:`ac.design_bounds` at
     :data:`NICHOLS_OMEGA` only (bounds are computed per frequency, so these equal the
-    corresponding bounds of the whole design set, at 1/15 of its cost)."""
+    corresponding bounds of the whole design set to rounding, at 1/15 of its cost)."""
     return ac.design_bounds(prob, NICHOLS_OMEGA)
 
 
