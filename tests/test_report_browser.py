@@ -1,7 +1,7 @@
 """The report in a real browser: headless Chromium (the distribution's chromium and
 chromium-driver, driven by selenium) opens it at 1400 px, writes screenshots of the top, a
-Nichols figure and the tables into the report folder, and checks through the DOM that no table
-is clipped and every figure loaded.
+Nichols figure, the tables and the interactive shaping page into the report folder, and checks
+through the DOM that no table is clipped and every figure loaded.
 
 The report is built from the real model sections (admittance with Tables 2 and Eq. 10/11, FEM
 with the wide Tables 4 and 5, the errata with their MathML formulas) plus a QFT design chart of
@@ -175,3 +175,24 @@ def test_every_figure_loaded_and_formulas_render(browser):
         "return [...document.querySelectorAll('td.formula math')].map(m => m.getBoundingClientRect().width)")
     assert sizes and all(w > 0 for w in sizes)
     assert "Matrix(" not in browser.page_source
+
+
+def test_screenshot_of_the_shaping_page_in_the_report_folder(browser, report_folder):
+    """``trilayer shape`` writes the interactive page of a gallery problem beside the report; the
+    page runs in the browser (its loop hook answers with finite values at every design
+    frequency) and its screenshot joins the report's in ``screenshots/``."""
+    from trilayer.runtime import cli
+
+    page = report_folder / "shaping.html"
+    assert cli.main(["shape", "toolbox_ex1", "--out", str(page), "--members", "20"]) == 0
+    try:
+        browser.get(page.resolve().as_uri())
+        loop = browser.execute_script("return trilayerShaping.loopAtDesign()")
+        assert len(loop["omega"]) > 0
+        assert np.all(np.isfinite(loop["re"])) and np.all(np.isfinite(loop["im"]))
+        shots = report_folder / "screenshots"
+        shots.mkdir(exist_ok=True)
+        assert browser.save_screenshot(str(shots / "shaping.png"))
+        assert (shots / "shaping.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    finally:
+        browser.get((report_folder / "report.html").resolve().as_uri())
