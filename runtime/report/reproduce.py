@@ -237,7 +237,8 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
 # the report
 
 
-_N_STAGES = 7  # 3 control stages, the buildable design, Golubev + errata, model sections, writing
+_N_STAGES = 9  # 3 control stages, the buildable design, Golubev + errata, model sections,
+#                certified verification, distributed-parameter plant, writing
 
 
 def build(p: Parameters, *, progress: Callable[[str], None] = print,
@@ -284,8 +285,11 @@ def build(p: Parameters, *, progress: Callable[[str], None] = print,
     model_sections.fem_section(report, p, golubev)
     control_sections.control_section(report, control)
     buildable_sections.section(report, control, built)
+    # the stages other issues added, each with its own progress line (and so its own CPU seconds)
+    progress("certified verification over the whole box" + ("" if certify else " (opt-in: --certify; not run)"))
     certified_sections.section(report, control, certify)  # also design.json's "certified" entry
-    distributed_sections.section(report, p, control)  # issue 15: design.json "distributed"
+    progress("distributed-parameter plant: exact beam vs FEM, its QFT design, large deflection")
+    distributed_sections.section(report, p, control)  # design.json's "distributed" entry
     model_sections.errata_section(report, findings)
     if notebooks:
         _notebooks_section(report, control)
