@@ -633,8 +633,8 @@ def _gallery_case(name: str) -> Callable[[bool, int], CaseResult]:
             floor=None, agreement=float(excess), tolerance=0.0,
             metric="max(worst |f(L)|/W - 1, 0) over the brute-force dense check + unstable members "
                    "(1 if shape_loop says infeasible)",
-            budget_s=GALLERY_BUDGET_S,
-            note=f"budget in CPU seconds (the package row's CPU column). {prob.title}: qft.gallery_design (grid templates, bounds, iterate_loop_shaping with "
+            budget_s=GALLERY_BUDGET_S, budget_clock="CPU",
+            note=f"{prob.title}: qft.gallery_design (grid templates, bounds, iterate_loop_shaping with "
                  f"default settings), checked by qft.gallery_verify on {check.n_members} members x "
                  f"{check.n_omega} frequencies ({check.method}); controller order "
                  f"{d.result.controller.poles.size}, high-frequency gain "

@@ -94,7 +94,10 @@ class CaseResult:
     peak_memory_bytes : int or None
         peak traced memory of one package run, bytes; ``None`` when not traced.
     budget_s : float or None
-        a time budget the package path must meet instead of a peer (``derive``).
+        a time budget the package path must meet instead of a peer (``derive``, the QFT
+        gallery designs).
+    budget_clock : {"wall", "CPU"}
+        which of the package's times ``budget_s`` applies to.
     note : str
         anything needed to read the figures (sizes, subsets, what each path does).
     scaling : tuple of (str, float) pairs
@@ -114,6 +117,7 @@ class CaseResult:
     best_agreement: float | None = None
     peak_memory_bytes: int | None = None
     budget_s: float | None = None
+    budget_clock: str = "wall"
     note: str = ""
     scaling: tuple[tuple[str, float], ...] = ()
 
@@ -315,7 +319,7 @@ def format_result(result: CaseResult) -> str:
             lines.append(f"  {label:<11} {_seconds(timing.cpu_s):>10} {_seconds(timing.wall_s):>10}   "
                          f"{result.work / max(timing.cpu_s, 1e-12):.4g} {result.unit}/s")
     if result.budget_s is not None:
-        lines.append(f"  {'budget':<11} {_seconds(result.budget_s):>21} (wall)")
+        lines.append(f"  {'budget':<11} {_seconds(result.budget_s):>21} ({result.budget_clock})")
     ratios = []
     if result.vs_best is not None:
         ratios.append(f"package vs best plain {result.vs_best:.3g}x (target >= 1)")
