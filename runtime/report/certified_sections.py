@@ -2,10 +2,11 @@
 
 Certification (:func:`trilayer.runtime.paper.certification.certify_design`) proves each spec for
 every member of the Eq. (11) x tip-mass box at every frequency of its band, or finds a checked
-counterexample. It costs about 100 CPU-s for the automatic design (robust stability alone, whose
-margin is 0.6 %, needs about 60), more than the ~60 CPU-s a default stage of
-``trilayer reproduce`` may take, so it is opt-in: ``trilayer reproduce --certify``. Without it the
-section says so and design.json carries ``"certified": null``.
+counterexample. It costs about 100 CPU-s for the automatic design (measured 96: robust stability
+23, output disturbance 38, input disturbance 34, each to a 1e-3 bracket or 2e6 cells) and about
+40 for the paper's, more than the ~60 CPU-s a default stage of ``trilayer reproduce`` may take,
+so it is opt-in: ``trilayer reproduce --certify``. Without it the section says so and
+design.json carries ``"certified": null``.
 """
 
 from __future__ import annotations
@@ -32,11 +33,11 @@ def section(report: Report, control: Any, certify: bool = False, *, time_limit: 
     Parameters
     ----------
     report : Report
-        The report being built (its ``design`` JSON document is rewritten with ``"certified"``).
+        The report being built (its ``design`` JSON document gains ``"certified"``).
     control : ControlResults
         Problem, designs and evaluations (:mod:`trilayer.runtime.report.control_sections`).
     certify : bool
-        Run the certification (opt-in, about 100 CPU-s per design).
+        Run the certification (opt-in, about 100 CPU-s for the automatic design).
     time_limit : float
         CPU seconds per spec.
     say : callable(str)
@@ -61,13 +62,14 @@ def section(report: Report, control: Any, certify: bool = False, *, time_limit: 
             seconds[name] = time.process_time() - t0
         _table(report, results, evaluations, seconds)
     else:
-        report.text("Not run (opt-in: trilayer reproduce --certify, about 100 CPU-s per design). Certification "
+        report.text("Not run (opt-in: trilayer reproduce --certify, about 100 CPU-s for the automatic design). Certification "
                     "proves each spec for every member of the Eq. (11) x tip-mass box at every frequency of its "
                     "band by interval branch and bound, or finds a counterexample checked on the plant; the "
                     "values above are sampled (a finite family on a frequency grid).")
-    doc = ac.design_json(prob, designs["automatic"], evaluations["automatic"])
+    doc = dict(getattr(report, "_json", {}).get("design") or
+               ac.design_json(prob, designs["automatic"], evaluations["automatic"]))
     doc["certified"] = certified_json(results["automatic"]) if results is not None else None
-    report.json("design", doc)
+    report.json("design", doc)  # the document the control section wrote, plus "certified"
     return results
 
 
