@@ -578,3 +578,20 @@ def test_shape_loop_argument_checks(example1_bounds):
         shape_loop(example1_bounds, P0, min_damping=1.5)
     with pytest.raises(ValueError, match="plant must be a continuous-time"):
         shape_loop(example1_bounds, control.tf([1.0], [1.0, -0.5], 0.1))
+
+
+def test_iteration_adds_the_frequencies_of_unstable_members_poles():
+    """P = 20/(s+1)^3 with G = 1 is unstable: 1 + P = 0 at s = -1 + 20^(1/3) e^(+-j pi/3), whose
+    |Im| = 20^(1/3) sin(60 deg) is where the member's Nyquist curve passes -1 on the wrong side;
+    the design iteration adds that frequency (and ShapingRounds.passed needs every member stable)."""
+    import control as _control
+
+    from trilayer.runtime.qft import Controller as _Controller, closed_loop_stability
+    from trilayer.runtime.qft.iteration import _unstable_frequencies
+
+    plants = [_control.tf([k], [1.0, 3.0, 3.0, 1.0]) for k in (1.0, 20.0)]
+    stab = closed_loop_stability(plants, _Controller.from_tf([1.0], [1.0]))
+    assert not stab.family_stable
+    w = _unstable_frequencies(stab)
+    assert w.size == 2 and np.allclose(w, 20.0 ** (1 / 3) * np.sin(np.pi / 3), rtol=1e-9)
+    assert _unstable_frequencies(closed_loop_stability(plants[:1], _Controller.from_tf([1.0], [1.0]))).size == 0

@@ -194,7 +194,12 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
             "infeasible_bounds": tuple(bset.infeasible), "prefilter": pre.message,
             "design_omega": w, "loop_rounds": round_ + 1,
             "design_check_frequency": worst, "prefilter_feasible": pre.feasible, "prefilter_band_rad_s": pre_band, "cost_of_feedback": res.cost,
-            "history": res.history}
+            "history": res.history, "family_passed": rounds.passed,
+            "family_stable": bool(rounds.stability.family_stable)}
+    if not rounds.passed:  # say so now: the evaluation's simulations of unstable members diverge
+        say(f"the automatic design fails its dense check after {round_ + 1} rounds: "
+            + ", ".join(f"{k} {v:.4g}" for k, v in worst.items())
+            + ("" if rounds.stability.family_stable else f"; {rounds.stability.not_applicable}"))
     return Design("automatic", G, F, info)
 
 

@@ -20,6 +20,7 @@ import numpy as np
 from .checks import FrequencyCheck, check_frequency_specs
 from .controller import Controller
 from .loopshape import LoopShapeResult, shape_loop
+from .stability import StabilityCheck, closed_loop_stability
 from .validation import check_count, check_omega
 
 __all__ = ["ShapingRounds", "iterate_loop_shaping"]
@@ -41,6 +42,9 @@ class ShapingRounds:
         The dense check of the last controller.
     rounds : int
         Number of loop-shaping rounds run.
+    stability : StabilityCheck
+        Closed-loop stability of every member of ``family`` with the last controller: a loop can
+        meet its bounds and every frequency spec and still leave members unstable.
     """
 
     loop: LoopShapeResult
@@ -48,6 +52,12 @@ class ShapingRounds:
     bounds: Any
     checks: tuple[FrequencyCheck, ...]
     rounds: int
+    stability: StabilityCheck
+
+    @property
+    def passed(self) -> bool:
+        """Every member stable and every frequency spec met on ``family`` (last round)."""
+        return bool(self.stability.family_stable and all(c.family_passed for c in self.checks))
 
     @property
     def worst(self) -> dict[str, float]:
@@ -158,15 +168,30 @@ def iterate_loop_shaping(
                          plant_unstable_poles=plant_unstable_poles, plant_origin_poles=plant_origin_poles)
         ctrl = res.controller
         checks = check_frequency_specs(family, ctrl, specs)
+        stability = closed_loop_stability(family, ctrl, plant_unstable_poles=plant_unstable_poles,
+                                          plant_origin_poles=plant_origin_poles)
         failing = [c for c in checks if not c.family_passed]
         say(f"loop shaping round {round_ + 1}: {res.message}; dense check "
-            + ", ".join(f"{c.label} {float(c.worst_magnitude.max()):.4g}" for c in checks))
-        if not failing or round_ == max_rounds - 1:
+            + ", ".join(f"{c.label} {float(c.worst_magnitude.max()):.4g}" for c in checks)
+            + ("" if stability.family_stable else f"; {int(np.sum(~np.asarray(stability.stable)))} members unstable"))
+        if (not failing and stability.family_stable) or round_ == max_rounds - 1:
             break
-        new = np.concatenate([c.worst_omega[~c.passed] for c in failing])
+        # an unstable member's Nyquist curve is on the wrong side of -1 near the frequency of
+        # its unstable closed-loop poles: design frequencies there give the bounds that forbid it
+        new = np.concatenate([c.worst_omega[~c.passed] for c in failing] + [_unstable_frequencies(stability)])
         new = np.unique(np.round(np.log10(new), 3))  # distinct to 0.2 %
         new = 10.0 ** new[np.argsort(new)][:max_new]
         new = np.concatenate([new * f for f in (0.995, 1.0, 1.005)])
         w = np.unique(np.concatenate([w, new]))
         bset = bounds_at(w)
-    return ShapingRounds(res, w, bset, tuple(checks), round_ + 1)
+    return ShapingRounds(res, w, bset, tuple(checks), round_ + 1, stability)
+
+
+def _unstable_frequencies(stability: StabilityCheck) -> np.ndarray:
+    """``|Im p|`` of the closed-right-half-plane poles of the unstable members (rad/s, > 0);
+    empty for the Nyquist method, which has no poles."""
+    if stability.method != "poles" or stability.family_stable:
+        return np.empty(0)
+    p = np.asarray(stability.poles)[:, ~np.asarray(stability.stable)]
+    bad = p[p.real >= -stability.tol * np.maximum(1.0, np.abs(p))]
+    return np.abs(bad.imag[np.abs(bad.imag) > 0])
