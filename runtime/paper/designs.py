@@ -195,11 +195,12 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
             "design_omega": w, "loop_rounds": round_ + 1,
             "design_check_frequency": worst, "prefilter_feasible": pre.feasible, "prefilter_band_rad_s": pre_band, "cost_of_feedback": res.cost,
             "history": res.history, "family_passed": rounds.passed,
-            "family_stable": bool(rounds.stability.family_stable)}
+            "family_stable": None if rounds.stability is None else bool(rounds.stability.family_stable)}
     if not rounds.passed:  # say so now: the evaluation's simulations of unstable members diverge
         say(f"the automatic design fails its dense check after {round_ + 1} rounds: "
             + ", ".join(f"{k} {v:.4g}" for k, v in worst.items())
-            + ("" if rounds.stability.family_stable else f"; {rounds.stability.not_applicable}"))
+            + ("" if rounds.stability is None or rounds.stability.family_stable
+               else f"; {rounds.stability.not_applicable}"))
     return Design("automatic", G, F, info)
 
 

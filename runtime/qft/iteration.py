@@ -42,9 +42,10 @@ class ShapingRounds:
         The dense check of the last controller.
     rounds : int
         Number of loop-shaping rounds run.
-    stability : StabilityCheck
-        Closed-loop stability of every member of ``family`` with the last controller: a loop can
-        meet its bounds and every frequency spec and still leave members unstable.
+    stability : StabilityCheck or None
+        Closed-loop stability of every member of ``family`` with the last controller (a loop can
+        meet its bounds and every frequency spec and still leave members unstable); None when
+        ``family`` is a kind :func:`closed_loop_stability` does not take.
     """
 
     loop: LoopShapeResult
@@ -52,12 +53,13 @@ class ShapingRounds:
     bounds: Any
     checks: tuple[FrequencyCheck, ...]
     rounds: int
-    stability: StabilityCheck
+    stability: StabilityCheck | None
 
     @property
     def passed(self) -> bool:
-        """Every member stable and every frequency spec met on ``family`` (last round)."""
-        return bool(self.stability.family_stable and all(c.family_passed for c in self.checks))
+        """Every frequency spec met on ``family`` and every member stable (where checked)."""
+        stable = self.stability is None or self.stability.family_stable
+        return bool(stable and all(c.family_passed for c in self.checks))
 
     @property
     def worst(self) -> dict[str, float]:
@@ -168,13 +170,13 @@ def iterate_loop_shaping(
                          plant_unstable_poles=plant_unstable_poles, plant_origin_poles=plant_origin_poles)
         ctrl = res.controller
         checks = check_frequency_specs(family, ctrl, specs)
-        stability = closed_loop_stability(family, ctrl, plant_unstable_poles=plant_unstable_poles,
-                                          plant_origin_poles=plant_origin_poles)
+        stability = _family_stability(family, ctrl, plant_unstable_poles, plant_origin_poles)
         failing = [c for c in checks if not c.family_passed]
         say(f"loop shaping round {round_ + 1}: {res.message}; dense check "
             + ", ".join(f"{c.label} {float(c.worst_magnitude.max()):.4g}" for c in checks)
-            + ("" if stability.family_stable else f"; {int(np.sum(~np.asarray(stability.stable)))} members unstable"))
-        if (not failing and stability.family_stable) or round_ == max_rounds - 1:
+            + ("" if stability is None or stability.family_stable
+               else f"; {int(np.sum(~np.asarray(stability.stable)))} members unstable"))
+        if (not failing and (stability is None or stability.family_stable)) or round_ == max_rounds - 1:
             break
         # an unstable member's Nyquist curve is on the wrong side of -1 near the frequency of
         # its unstable closed-loop poles: design frequencies there give the bounds that forbid it
@@ -187,10 +189,22 @@ def iterate_loop_shaping(
     return ShapingRounds(res, w, bset, tuple(checks), round_ + 1, stability)
 
 
-def _unstable_frequencies(stability: StabilityCheck) -> np.ndarray:
+def _family_stability(family: Any, ctrl: Controller, p_rhp: Any, p_origin: Any) -> StabilityCheck | None:
+    """:func:`closed_loop_stability` of the check family, or None for a family kind it does not
+    take (a frequency-response object that is neither callable nor a state-space family: its
+    owner checks stability its own way)."""
+    try:
+        return closed_loop_stability(family, ctrl, plant_unstable_poles=p_rhp, plant_origin_poles=p_origin)
+    except TypeError as error:
+        if "plant: expected" in str(error):
+            return None
+        raise
+
+
+def _unstable_frequencies(stability: StabilityCheck | None) -> np.ndarray:
     """``|Im p|`` of the closed-right-half-plane poles of the unstable members (rad/s, > 0);
     empty for the Nyquist method, which has no poles."""
-    if stability.method != "poles" or stability.family_stable:
+    if stability is None or stability.method != "poles" or stability.family_stable:
         return np.empty(0)
     p = np.asarray(stability.poles)[:, ~np.asarray(stability.stable)]
     bad = p[p.real >= -stability.tol * np.maximum(1.0, np.abs(p))]
