@@ -219,6 +219,14 @@ def test_eq40_eq41_closed_loop_step_matches_exact(omega_n, zeta, gain):
     assert np.max(np.abs(res.output[0] - exact)) <= 4e-5 * amplitude
     ref = control.forced_response(cl.member(0)[0, 0], t, np.ones_like(t)).outputs
     assert np.max(np.abs(ref - exact)) <= 4e-5 * amplitude
+    # the control voltage u = F G / (1 + G P) r: formed as C_u x it cancelled terms of ~1e10 to
+    # values near 0.5 (rounded to a 2^-18 grid: errors 2.8e-5 of the amplitude that jump from
+    # sample to sample by 6e-5); formed from the step vector it is at the floor of y (measured
+    # 7.4e-6 and 1.4e-5, a smooth drift whose second differences are below 3e-8)
+    error = res.control[0] - _exact_step(poly_mul(poly_mul(fn, gn), pd), den, t)
+    u_amplitude = np.max(np.abs(res.control[0]))
+    assert np.max(np.abs(error)) <= 2e-5 * u_amplitude
+    assert np.max(np.abs(np.diff(error, 2))) <= 1e-6 * u_amplitude
 
 
 def test_expm_batched_matches_scipy():
@@ -321,3 +329,21 @@ def test_extra_squarings_follow_the_pade_error_bound():
     # and the result is right: exp of [[a, b], [0, a]] is e^a [[1, b], [0, 1]]
     got = sim.expm_batched(big)[0]
     np.testing.assert_allclose(got, np.exp(-5.0) * np.array([[1.0, 1e6], [0.0, 1.0]]), rtol=1e-13, atol=1e-20)
+
+
+def test_badly_scaled_closed_loops_match_forced_response():
+    """Members whose closed-loop matrix is badly scaled (a plant realisation with states in units
+    1e-13 apart: ||A dt||_1 from 9e3 to 9e15, eigenvalues unchanged) in one batch: every member is
+    scaled and squared by its own count, so each matches python-control's forced_response."""
+    t = np.linspace(0.0, 1.0, 101)
+    g = control.tf([50.0, 100.0], [1.0, 1000.0])
+    plants = [control.ss([[0.0, 1.0 / s], [-400.0 * s, -1.2]], [[0.0], [400.0 * s]], [[1.0, 0.0]], [[0.0]])
+              for s in (1e0, 1e7, 1e13)]
+    cl = sim.closed_loop_family(plants, g)
+    norms = np.abs(np.moveaxis(cl.a, -1, 0) * (t[1] - t[0])).sum(axis=1).max(axis=1)
+    assert norms.min() < 1e4 and norms.max() > 1e15
+    res = sim.simulate_family(cl, t, reference=1.0)
+    for i in range(len(plants)):
+        ref = control.forced_response(cl.member(i)[:2, 0], t, np.ones_like(t)).outputs
+        np.testing.assert_allclose(res.output[i], ref[0], rtol=0, atol=1e-10)
+        np.testing.assert_allclose(res.control[i], ref[1], rtol=0, atol=1e-10 * np.abs(ref[1]).max())

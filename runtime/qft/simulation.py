@@ -385,6 +385,14 @@ def _propagate(z: np.ndarray, c: np.ndarray, phi: np.ndarray, g0: np.ndarray, g1
     ``[phi | g0 | g1]`` and its vector ``[x[j]; w[j]; w[j+1]]``, the inputs written into the
     vectors of a whole block of steps beforehand; members go in chunks that stay in cache, time
     steps in blocks whose outputs are one batched matrix product.
+
+    The outputs are ``C x[j+1] = (C [phi | g0 | g1]) [x[j]; w[j]; w[j+1]]``, not ``C`` applied
+    to the new state: with a controller of huge high-frequency gain the control row of ``C``
+    holds entries of ~1e13 (the paper's Eq. (40)) whose terms cancel to a control voltage near
+    1, so ``C x`` is rounded at ``eps |C| |x|`` (~4e-6 V: the voltages fell on a ``2^-18``
+    grid and jittered by 1e-5 from step to step). ``C phi`` has moderate entries (the fast
+    controller modes are damped out within a step: 2e2 instead of 1.3e13 in the test), so the
+    control output is as accurate as the plant output.
     """
     m, nx = phi.shape[:2]
     steps = [phi, g0] + ([] if g1 is None else [g1])
@@ -394,7 +402,7 @@ def _propagate(z: np.ndarray, c: np.ndarray, phi: np.ndarray, g0: np.ndarray, g1
     for lo in range(0, m, chunk):
         rows = slice(lo, min(lo + chunk, m))
         step = np.concatenate([g[rows] for g in steps], axis=2)  # (mc, nx, width)
-        ct = np.ascontiguousarray(np.swapaxes(c[rows], 1, 2))    # (mc, nx, q)
+        out = np.ascontiguousarray(np.swapaxes(c[rows] @ step, 1, 2))  # (mc, width, q)
         x = np.zeros((step.shape[0], nx, 1))
         for start in range(0, nt - 1, block):
             stop = min(start + block, nt - 1)  # steps start -> start+1, ..., stop-1 -> stop
@@ -408,8 +416,8 @@ def _propagate(z: np.ndarray, c: np.ndarray, phi: np.ndarray, g0: np.ndarray, g1
             for j in range(stop - start):
                 np.matmul(step, v[j], out=v[j + 1, :, :nx])
             x = v[-1, :, :nx].copy()
-            states = np.swapaxes(v[1:, :, :nx, 0], 0, 1)        # (mc, steps, nx), a view
-            z[:, rows, start + 1:stop + 1] += np.moveaxis(np.matmul(states, ct), 2, 0)
+            vectors = np.swapaxes(v[:-1, :, :, 0], 0, 1)       # (mc, steps, width), a view
+            z[:, rows, start + 1:stop + 1] += np.moveaxis(np.matmul(vectors, out), 2, 0)
 # ---------------------------------------------------------------------------------------------
 # Time-domain metrics
 # ---------------------------------------------------------------------------------------------
