@@ -317,15 +317,15 @@ def test_extra_squarings_follow_the_pade_error_bound():
     and for a scaled strongly non-normal matrix exactly the halvings that bring
     |c_27| || |A|^27 ||_1 / ||A||_1 below the unit roundoff."""
     small = np.array([[[-1.0, 2.0], [0.0, -3.0]]])
-    assert sim.simulation._extra_squarings(small)[0] == 0
+    assert sim.discretisation._extra_squarings(small)[0] == 0
     big = np.array([[[-5.0, 1e6], [0.0, -5.0]]])
-    ell = int(sim.simulation._extra_squarings(big)[0])
+    ell = int(sim.discretisation._extra_squarings(big)[0])
     absa = np.abs(big[0])
     def bound(k: int) -> float:
         x = absa / 2.0 ** k
-        return sim.simulation._PADE13_ERROR * np.abs(np.linalg.matrix_power(x, 27)).sum(axis=0).max() / x.sum(axis=0).max()
+        return sim.discretisation._PADE13_ERROR * np.abs(np.linalg.matrix_power(x, 27)).sum(axis=0).max() / x.sum(axis=0).max()
     assert ell > 0
-    assert bound(ell) <= sim.simulation._UNIT_ROUNDOFF * (1 + 1e-12) < bound(ell - 1)
+    assert bound(ell) <= sim.discretisation._UNIT_ROUNDOFF * (1 + 1e-12) < bound(ell - 1)
     # and the result is right: exp of [[a, b], [0, a]] is e^a [[1, b], [0, 1]]
     got = sim.expm_batched(big)[0]
     np.testing.assert_allclose(got, np.exp(-5.0) * np.array([[1.0, 1e6], [0.0, 1.0]]), rtol=1e-13, atol=1e-20)

@@ -21,7 +21,10 @@ module              concept
 ``loopshape``       automatic loop shaping (:func:`shape_loop`)
 ``iteration``       shape, check densely, add failing frequencies, reshape
 ``prefilter``       automatic prefilter design
-``simulation``      batched time simulation and step metrics
+``discretisation``  batched matrix exponentials, exact discretisation
+``simulation``      batched time simulation of closed-loop families
+``time_metrics``    step-response metrics and envelopes, peak values of responses
+``delay_simulation`` time simulation of delay families (a delay line on the samples)
 ``checks``          dense checks of a finished design (:func:`check_design`)
 ``enclosures``      outward-rounded interval, rectangle and polar-sector enclosures
 ``certify``         certified verification over a parameter box (:func:`certify_specs`)
@@ -51,7 +54,10 @@ from .merit import *  # noqa: F401,F403
 from .loopshape import *  # noqa: F401,F403
 from .iteration import *  # noqa: F401,F403
 from .prefilter import *  # noqa: F401,F403
+from .discretisation import *  # noqa: F401,F403
 from .simulation import *  # noqa: F401,F403
+from .time_metrics import *  # noqa: F401,F403
+from .delay_simulation import *  # noqa: F401,F403
 from .checks import *  # noqa: F401,F403
 from .enclosures import *  # noqa: F401,F403
 from .certify import *  # noqa: F401,F403
@@ -60,13 +66,14 @@ from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (cancellation, certify, checks, controller, delay, elements, enclosures, families, gallery,
+from . import (cancellation, certify, checks, controller, delay, delay_simulation, discretisation, elements, enclosures, families, gallery,
                hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
-               shaping_page, simulation, specs, stability, templates, validation)
+               shaping_page, simulation, specs, stability, templates, time_metrics, validation)
 
 #: The submodules, in workflow order.
 MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
-           stability, merit, loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation,
+           stability, merit, loopshape, iteration, prefilter, discretisation, simulation, time_metrics,
+           delay_simulation, checks, hardware_specs, cancellation,
            enclosures, certify, plots, shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]

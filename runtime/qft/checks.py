@@ -56,8 +56,9 @@ import numpy as np
 from .families import (ClosedLoopFamily, FamilyEvaluator, StateSpaceFamily, as_state_space_family,
                        closed_loop_family, closed_loop_magnitude)
 from .delay import DelayFamily
-from .simulation import (FamilyTimeResponse, ResponseMetrics, StepMetrics, simulate_delay_family, simulate_family,
-                         step_metrics)
+from .delay_simulation import simulate_delay_family
+from .simulation import FamilyTimeResponse, simulate_family
+from .time_metrics import ResponseMetrics, StepMetrics, step_metrics
 from .specs import FORMULA, ClosedLoopSpec, GeneralSpec, StepSpec, TrackingSpec
 from .stability import StabilityCheck, closed_loop_stability
 from .validation import check_omega, lti_frequency_response, zeros_poles_gain
@@ -600,7 +601,7 @@ def check_design(plant: Any, controller: Any, prefilter: Any = None, specs: Sequ
           pole test and exact simulations;
         * a :class:`~trilayer.runtime.qft.delay.DelayFamily`: Nyquist test per member, exact
           frequency responses, delay-line simulations
-          (:func:`~trilayer.runtime.qft.simulation.simulate_delay_family`);
+          (:func:`~trilayer.runtime.qft.delay_simulation.simulate_delay_family`);
         * a callable ``plant(omega) -> (n_members, n_omega)`` (frequency responses only): Nyquist
           test per member with ``plant_unstable_poles`` / ``plant_origin_poles``, and the
           frequency checks; no time simulation (``step`` is None).

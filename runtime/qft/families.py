@@ -34,6 +34,7 @@ from typing import Any
 import control
 import numpy as np
 
+from .discretisation import discretise
 from .realisation import well_scaled_realisation
 from .specs import SPEC_KINDS
 from .validation import ArgumentTypeError, check_omega, complex_array, lti_frequency_response, real_array, short_repr
@@ -271,8 +272,6 @@ class ClosedLoopFamily:
         """
         key = (float(dt), hold)
         if key not in self._discretised:
-            from .simulation import discretise  # simulation builds on this module
-
             a, b = np.moveaxis(self.a, -1, 0), np.moveaxis(self.b, -1, 0)
             self._discretised.clear()  # keep one grid: the arrays are m * N * N each
             self._discretised[key] = discretise(a, b, dt, hold)
