@@ -1,14 +1,14 @@
 """The tracking bound from the envelope pairs equals the bound from every ordered point pair.
 
 :func:`qft.tracking_bound` uses only the pairs (nearest, farthest) of ``w = P0/P`` along each
-phase ray (:func:`horowitz._extreme_pairs`); the reference here is the O(n**2) computation over
+phase ray (:func:`tracking_bounds._extreme_pairs`); the reference here is the O(n**2) computation over
 every ordered pair, written out independently, and a brute-force spread on sampled loops.
 """
 
 import numpy as np
 import pytest
 
-from trilayer.runtime.qft import horowitz, tracking_bound
+from trilayer.runtime.qft import interval_sets, tracking_bound, tracking_bounds
 
 PHASES = np.linspace(-360.0, 0.0, 145)
 
@@ -33,7 +33,7 @@ def every_pair(template, nominal, delta_db, phases):
     with np.errstate(divide="ignore", invalid="ignore"):
         lo = np.where(hit, 20 * np.log10(np.maximum(np.minimum(r1, r2), 0.0)), np.inf)
         hi = np.where(hit, 20 * np.log10(np.maximum(r1, r2)), np.inf)
-    return horowitz._allowed_from_forbidden(lo, hi)
+    return interval_sets.allowed_from_forbidden(lo, hi)
 
 
 def same_intervals(a, b):
@@ -102,6 +102,6 @@ def test_envelope_pairs_are_few():
     # the reduction is what makes 1000 points cheap: a few hundred pairs per phase, not 10**6
     rng = np.random.default_rng(5)
     t = (1 + rng.random(1000)) * np.exp(1j * rng.uniform(-1, 1, 1000))
-    near, far = horowitz._extreme_pairs(1.0 / t, np.deg2rad(PHASES))
+    near, far = tracking_bounds._extreme_pairs(1.0 / t, np.deg2rad(PHASES))
     assert near.shape == far.shape and near.shape[0] == PHASES.size
     assert near.shape[1] < 5000

@@ -10,6 +10,12 @@ module              concept
 ``interval``        interval transfer functions (exact value sets)
 ``templates``       templates: value sets of a plant family at chosen frequencies
 ``specs``           the one spec model (closed-loop, tracking, general, step) and tolerance models
+``interval_sets``   magnitude-interval sets per phase (complement of a union, intersection)
+``bound_checks``    argument checks of the bound computations
+``bound_type``      the :class:`Bound` type (allowed open-loop magnitudes per phase)
+``general_bounds``  bounds of the general form ``|(A + B L)/(C + D L)| <= W``, disk uncertainty
+``closed_loop_bounds`` closed-form bounds of the closed-loop magnitude specs
+``tracking_bounds`` tracking bounds (extreme pairs), enclosure bounds
 ``horowitz``        Horowitz bounds on the nominal open loop (:func:`bounds`, :func:`bound`)
 ``elements``        controller elements (gain, poles, zeros, lead-lag, notch, ...)
 ``controller``      the factored :class:`Controller` (a python-control citizen)
@@ -43,6 +49,12 @@ from .validation import *  # noqa: F401,F403
 from .interval import *  # noqa: F401,F403
 from .templates import *  # noqa: F401,F403
 from .specs import *  # noqa: F401,F403
+from .interval_sets import *  # noqa: F401,F403
+from .bound_checks import *  # noqa: F401,F403
+from .bound_type import *  # noqa: F401,F403
+from .general_bounds import *  # noqa: F401,F403
+from .closed_loop_bounds import *  # noqa: F401,F403
+from .tracking_bounds import *  # noqa: F401,F403
 from .horowitz import *  # noqa: F401,F403
 from .elements import *  # noqa: F401,F403
 from .controller import *  # noqa: F401,F403
@@ -66,12 +78,14 @@ from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (cancellation, certify, checks, controller, delay, delay_simulation, discretisation, elements, enclosures, families, gallery,
+from . import (bound_checks, bound_type, cancellation, certify, checks, closed_loop_bounds, controller, delay,
+               delay_simulation, discretisation, elements, general_bounds, interval_sets, tracking_bounds, enclosures, families, gallery,
                hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
                shaping_page, simulation, specs, stability, templates, time_metrics, validation)
 
 #: The submodules, in workflow order.
-MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
+MODULES = (validation, interval, templates, specs, interval_sets, bound_checks, bound_type, general_bounds,
+           closed_loop_bounds, tracking_bounds, horowitz, elements, controller, realisation, families, delay,
            stability, merit, loopshape, iteration, prefilter, discretisation, simulation, time_metrics,
            delay_simulation, checks, hardware_specs, cancellation,
            enclosures, certify, plots, shaping_page, gallery)
