@@ -9,7 +9,10 @@ module              concept
 ``validation``      argument checks, weight magnitudes, nominal-plant values
 ``interval``        interval transfer functions (exact value sets)
 ``templates``       templates: value sets of a plant family at chosen frequencies
-``specs``           the one spec model (closed-loop, tracking, general, step) and tolerance models
+``spec_base``       the spec kinds and formulas, band and weight of every spec
+``specs``           the closed-loop magnitude specs
+``general_specs``   general specs ``|(A + B L)/(C + D L)| <= W`` (tracking error, reference effort)
+``tracking_specs``  the tracking spec, step specs and their tolerance models
 ``interval_sets``   magnitude-interval sets per phase (complement of a union, intersection)
 ``bound_checks``    argument checks of the bound computations
 ``bound_type``      the :class:`Bound` type (allowed open-loop magnitudes per phase)
@@ -28,6 +31,7 @@ module              concept
 ``iteration``       shape, check densely, add failing frequencies, reshape
 ``prefilter``       automatic prefilter design
 ``discretisation``  batched matrix exponentials, exact discretisation
+``time_signals``    time grids, exogenous signals, the FamilyTimeResponse result
 ``simulation``      batched time simulation of closed-loop families
 ``time_metrics``    step-response metrics and envelopes, peak values of responses
 ``delay_simulation`` time simulation of delay families (a delay line on the samples)
@@ -48,7 +52,10 @@ check_design / simulate_family -> plots.
 from .validation import *  # noqa: F401,F403
 from .interval import *  # noqa: F401,F403
 from .templates import *  # noqa: F401,F403
+from .spec_base import *  # noqa: F401,F403
 from .specs import *  # noqa: F401,F403
+from .general_specs import *  # noqa: F401,F403
+from .tracking_specs import *  # noqa: F401,F403
 from .interval_sets import *  # noqa: F401,F403
 from .bound_checks import *  # noqa: F401,F403
 from .bound_type import *  # noqa: F401,F403
@@ -67,6 +74,7 @@ from .loopshape import *  # noqa: F401,F403
 from .iteration import *  # noqa: F401,F403
 from .prefilter import *  # noqa: F401,F403
 from .discretisation import *  # noqa: F401,F403
+from .time_signals import *  # noqa: F401,F403
 from .simulation import *  # noqa: F401,F403
 from .time_metrics import *  # noqa: F401,F403
 from .delay_simulation import *  # noqa: F401,F403
@@ -79,14 +87,14 @@ from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
 from . import (bound_checks, bound_type, cancellation, certify, checks, closed_loop_bounds, controller, delay,
-               delay_simulation, discretisation, elements, general_bounds, interval_sets, tracking_bounds, enclosures, families, gallery,
+               delay_simulation, discretisation, elements, general_bounds, general_specs, tracking_specs, interval_sets, tracking_bounds, enclosures, families, gallery,
                hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
-               shaping_page, simulation, specs, stability, templates, time_metrics, validation)
+               shaping_page, simulation, spec_base, specs, stability, templates, time_metrics, time_signals, validation)
 
 #: The submodules, in workflow order.
-MODULES = (validation, interval, templates, specs, interval_sets, bound_checks, bound_type, general_bounds,
+MODULES = (validation, interval, templates, spec_base, specs, general_specs, tracking_specs, interval_sets, bound_checks, bound_type, general_bounds,
            closed_loop_bounds, tracking_bounds, horowitz, elements, controller, realisation, families, delay,
-           stability, merit, loopshape, iteration, prefilter, discretisation, simulation, time_metrics,
+           stability, merit, loopshape, iteration, prefilter, discretisation, time_signals, simulation, time_metrics,
            delay_simulation, checks, hardware_specs, cancellation,
            enclosures, certify, plots, shaping_page, gallery)
 

@@ -19,7 +19,7 @@ it on a dense sampling of the family, not only on the template points the design
 Specifications
 --------------
 A spec is a :class:`~trilayer.runtime.qft.specs.ClosedLoopSpec` or
-:class:`~trilayer.runtime.qft.specs.TrackingSpec` (the same objects the bounds use); its
+:class:`~trilayer.runtime.qft.tracking_specs.TrackingSpec` (the same objects the bounds use); its
 ``kind`` is one of :data:`~trilayer.runtime.qft.specs.SPEC_KINDS`:
 
 ============================  =========================================
@@ -57,9 +57,12 @@ from .families import (ClosedLoopFamily, FamilyEvaluator, StateSpaceFamily, as_s
                        closed_loop_family, closed_loop_magnitude)
 from .delay import DelayFamily
 from .delay_simulation import simulate_delay_family
-from .simulation import FamilyTimeResponse, simulate_family
+from .simulation import simulate_family
+from .time_signals import FamilyTimeResponse
 from .time_metrics import ResponseMetrics, StepMetrics, step_metrics
-from .specs import FORMULA, ClosedLoopSpec, GeneralSpec, StepSpec, TrackingSpec
+from .general_specs import GeneralSpec
+from .specs import FORMULA, ClosedLoopSpec
+from .tracking_specs import StepSpec, TrackingSpec
 from .stability import StabilityCheck, closed_loop_stability
 from .validation import check_omega, lti_frequency_response, zeros_poles_gain
 

@@ -14,7 +14,7 @@ import numpy as np
 from .delay import DelayFamily
 from .discretisation import discretise
 from .realisation import well_scaled_realisation
-from .simulation import FamilyTimeResponse, Signal, sampled_inputs
+from .time_signals import FamilyTimeResponse, Signal, sampled_inputs
 
 __all__ = ["simulate_delay_family"]
 

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .simulation import FamilyTimeResponse
-from .specs import StepSpec
+from .time_signals import FamilyTimeResponse
+from .tracking_specs import StepSpec
 from .validation import check_real, real_array, short_repr
 
 __all__ = ["StepMetrics", "ResponseMetrics", "step_metrics", "step_envelope"]
