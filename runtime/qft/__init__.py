@@ -35,6 +35,8 @@ module              concept
 ``simulation``      batched time simulation of closed-loop families
 ``time_metrics``    step-response metrics and envelopes, peak values of responses
 ``delay_simulation`` time simulation of delay families (a delay line on the samples)
+``frequency_checks`` dense frequency-domain checks of a design (:func:`check_frequency_specs`)
+``design_check``    the result of a design check, its report rows and JSON form
 ``checks``          dense checks of a finished design (:func:`check_design`)
 ``enclosures``      outward-rounded interval, rectangle and polar-sector enclosures
 ``certify``         certified verification over a parameter box (:func:`certify_specs`)
@@ -78,6 +80,8 @@ from .time_signals import *  # noqa: F401,F403
 from .simulation import *  # noqa: F401,F403
 from .time_metrics import *  # noqa: F401,F403
 from .delay_simulation import *  # noqa: F401,F403
+from .frequency_checks import *  # noqa: F401,F403
+from .design_check import *  # noqa: F401,F403
 from .checks import *  # noqa: F401,F403
 from .enclosures import *  # noqa: F401,F403
 from .certify import *  # noqa: F401,F403
@@ -86,7 +90,7 @@ from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (bound_checks, bound_type, cancellation, certify, checks, closed_loop_bounds, controller, delay,
+from . import (bound_checks, design_check, frequency_checks, bound_type, cancellation, certify, checks, closed_loop_bounds, controller, delay,
                delay_simulation, discretisation, elements, general_bounds, general_specs, tracking_specs, interval_sets, tracking_bounds, enclosures, families, gallery,
                hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
                shaping_page, simulation, spec_base, specs, stability, templates, time_metrics, time_signals, validation)
@@ -95,7 +99,7 @@ from . import (bound_checks, bound_type, cancellation, certify, checks, closed_l
 MODULES = (validation, interval, templates, spec_base, specs, general_specs, tracking_specs, interval_sets, bound_checks, bound_type, general_bounds,
            closed_loop_bounds, tracking_bounds, horowitz, elements, controller, realisation, families, delay,
            stability, merit, loopshape, iteration, prefilter, discretisation, time_signals, simulation, time_metrics,
-           delay_simulation, checks, hardware_specs, cancellation,
+           delay_simulation, frequency_checks, design_check, checks, hardware_specs, cancellation,
            enclosures, certify, plots, shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]

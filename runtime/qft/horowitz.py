@@ -72,7 +72,6 @@ from .validation import check_omega, nominal_response, real_array, short_repr
 __all__ = ["BoundSet", "Infeasibility", "bound", "bounds"]
 
 
-
 # --------------------------------------------------------------------------------------------
 # public entry points
 # --------------------------------------------------------------------------------------------
@@ -346,10 +345,3 @@ def _conflicts(active: list[Bound], total: Bound, omega: float) -> list[Infeasib
     if pairs:
         return pairs
     return [Infeasibility(omega, tuple(b.spec for b in active), "each pair overlaps but all together allow nothing")]
-
-
-# --------------------------------------------------------------------------------------------
-# the general form |(A + B L)/(C + D L)| <= W, and disk (multiplicative) uncertainty
-# --------------------------------------------------------------------------------------------
-
-

@@ -142,10 +142,3 @@ def margins_from_m(m: float) -> tuple[float, float]:
     if not np.isfinite(m) or m < 0.5:
         raise ValueError(f"m must be finite and >= 0.5, got {m!r}")
     return 20.0 * np.log10(1.0 + 1.0 / m), float(np.rad2deg(2.0 * np.arcsin(1.0 / (2.0 * m))))
-
-
-# --------------------------------------------------------------------------------------------
-# time-domain specs -> tolerance models
-# --------------------------------------------------------------------------------------------
-
-
