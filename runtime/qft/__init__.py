@@ -38,7 +38,9 @@ module              concept
 ``frequency_checks`` dense frequency-domain checks of a design (:func:`check_frequency_specs`)
 ``design_check``    the result of a design check, its report rows and JSON form
 ``checks``          dense checks of a finished design (:func:`check_design`)
-``enclosures``      outward-rounded interval, rectangle and polar-sector enclosures
+``real_intervals``  outward-rounded real intervals, rigorous cos/sin ranges
+``enclosures``      outward-rounded rectangle and polar-sector enclosures, closed-loop suprema
+``box_plants``      uncertain plant families over a parameter box (:class:`BoxPlant`)
 ``certify``         certified verification over a parameter box (:func:`certify_specs`)
 ``hardware_specs``  specs from hardware limits: noise effort, unmodelled dynamics
 ``cancellation``    the rule against cancelling lightly damped plant poles
@@ -83,14 +85,16 @@ from .delay_simulation import *  # noqa: F401,F403
 from .frequency_checks import *  # noqa: F401,F403
 from .design_check import *  # noqa: F401,F403
 from .checks import *  # noqa: F401,F403
+from .real_intervals import *  # noqa: F401,F403
 from .enclosures import *  # noqa: F401,F403
+from .box_plants import *  # noqa: F401,F403
 from .certify import *  # noqa: F401,F403
 from .hardware_specs import *  # noqa: F401,F403
 from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (bound_checks, design_check, frequency_checks, bound_type, cancellation, certify, checks, closed_loop_bounds, controller, delay,
+from . import (box_plants, real_intervals, bound_checks, design_check, frequency_checks, bound_type, cancellation, certify, checks, closed_loop_bounds, controller, delay,
                delay_simulation, discretisation, elements, general_bounds, general_specs, tracking_specs, interval_sets, tracking_bounds, enclosures, families, gallery,
                hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
                shaping_page, simulation, spec_base, specs, stability, templates, time_metrics, time_signals, validation)
@@ -100,6 +104,6 @@ MODULES = (validation, interval, templates, spec_base, specs, general_specs, tra
            closed_loop_bounds, tracking_bounds, horowitz, elements, controller, realisation, families, delay,
            stability, merit, loopshape, iteration, prefilter, discretisation, time_signals, simulation, time_metrics,
            delay_simulation, frequency_checks, design_check, checks, hardware_specs, cancellation,
-           enclosures, certify, plots, shaping_page, gallery)
+           real_intervals, enclosures, box_plants, certify, plots, shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]

@@ -1,10 +1,7 @@
 """Rigorous enclosures for certification: real intervals, complex rectangles and polar sectors.
 
-Every operation is vectorised over boxes (any array shape) and rounds outward: each computed
-end is moved one unit in the last place away from the interval (:func:`numpy.nextafter`),
-which covers the half-ulp error of a correctly rounded ``+ - * / sqrt``; the transcendental
-functions (``atan2``, ``cos``, ``sin``) are widened by an absolute ``4e-16 * (1 + |x|)``, above
-numpy's documented error of a few ulp.
+Every operation is vectorised over boxes (any array shape) and rounds outward, on the real
+intervals of :mod:`.real_intervals` (the rounding rules are there).
 
 Three representations:
 
@@ -34,218 +31,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Interval", "Rect", "Sector", "sup_t", "sup_s", "min_cos",
-           "zpk_sector", "zpk_tail_bound", "poly_rect", "poly_tail_ratio_bound"]
+from .real_intervals import (TWO_PI, Interval, cos_range, down, min_cos, nan_to, sin_range,  # noqa: F401
+                             up, widen_trig)
 
-_TRIG = 4e-16  # absolute widening of atan2, cos and sin (relative to 1 + |argument|)
-TWO_PI = 2.0 * np.pi
-
-
-def down(x: np.ndarray) -> np.ndarray:
-    """``x`` moved one ulp towards ``-inf`` (a lower end after a rounded operation).
-
-    Parameters
-    ----------
-    x : numpy.ndarray
-        Values.
-
-    Returns
-    -------
-    numpy.ndarray
-    """
-    return np.nextafter(x, -np.inf)
-
-
-def up(x: np.ndarray) -> np.ndarray:
-    """``x`` moved one ulp towards ``+inf`` (an upper end after a rounded operation).
-
-    Parameters
-    ----------
-    x : numpy.ndarray
-        Values.
-
-    Returns
-    -------
-    numpy.ndarray
-    """
-    return np.nextafter(x, np.inf)
-
-
-def _nan_to(x: np.ndarray, value: float) -> np.ndarray:
-    return np.where(np.isnan(x), value, x)
-
-
-@dataclass(frozen=True)
-class Interval:
-    """Real interval ``[lo, hi]``, vectorised (``lo`` and ``hi`` broadcast together).
-
-    Parameters
-    ----------
-    lo, hi : numpy.ndarray
-        Ends, ``lo <= hi``.
-    """
-
-    lo: np.ndarray
-    hi: np.ndarray
-
-    @classmethod
-    def point(cls, x: np.ndarray) -> "Interval":
-        """The degenerate interval ``[x, x]``.
-
-        Parameters
-        ----------
-        x : array_like
-            The value.
-
-        Returns
-        -------
-        Interval
-        """
-        x = np.asarray(x, float)
-        return cls(x, x)
-
-    def __add__(self, other: "Interval | float") -> "Interval":
-        o = _as_interval(other)
-        with np.errstate(invalid="ignore", over="ignore"):
-            return Interval(down(self.lo + o.lo), up(self.hi + o.hi))
-
-    __radd__ = __add__
-
-    def __neg__(self) -> "Interval":
-        return Interval(-self.hi, -self.lo)
-
-    def __sub__(self, other: "Interval | float") -> "Interval":
-        return self + (-_as_interval(other))
-
-    def __rsub__(self, other: float) -> "Interval":
-        return _as_interval(other) + (-self)
-
-    def __mul__(self, other: "Interval | float") -> "Interval":
-        o = _as_interval(other)
-        with np.errstate(invalid="ignore", over="ignore"):
-            p = [_nan_to(a * b, 0.0) for a in (self.lo, self.hi) for b in (o.lo, o.hi)]
-        return Interval(down(np.minimum.reduce(p)), up(np.maximum.reduce(p)))
-
-    __rmul__ = __mul__
-
-    def reciprocal(self) -> "Interval":
-        """``1 / x``; the whole line when the interval contains 0.
-
-        Returns
-        -------
-        Interval
-        """
-        with np.errstate(divide="ignore"):
-            zero = (self.lo <= 0) & (self.hi >= 0)
-            lo = np.where(zero, -np.inf, down(1.0 / self.hi))
-            hi = np.where(zero, np.inf, up(1.0 / self.lo))
-        return Interval(lo, hi)
-
-    def __truediv__(self, other: "Interval | float") -> "Interval":
-        return self * _as_interval(other).reciprocal()
-
-    def __rtruediv__(self, other: float) -> "Interval":
-        return _as_interval(other) * self.reciprocal()
-
-    def square(self) -> "Interval":
-        """``x^2`` (tight: 0 when the interval contains 0).
-
-        Returns
-        -------
-        Interval
-        """
-        a, b = np.abs(self.lo), np.abs(self.hi)
-        lo = np.where((self.lo <= 0) & (self.hi >= 0), 0.0, down(np.minimum(a, b) ** 2))
-        return Interval(np.maximum(lo, 0.0), up(np.maximum(a, b) ** 2))
-
-    def sqrt(self) -> "Interval":
-        """``sqrt(x)`` of a non-negative interval (negative parts clipped to 0).
-
-        Returns
-        -------
-        Interval
-        """
-        return Interval(np.maximum(down(np.sqrt(np.maximum(self.lo, 0.0))), 0.0),
-                        up(np.sqrt(np.maximum(self.hi, 0.0))))
-
-    def abs_max(self) -> np.ndarray:
-        """``max |x|`` over the interval.
-
-        Returns
-        -------
-        numpy.ndarray
-        """
-        return np.maximum(np.abs(self.lo), np.abs(self.hi))
-
-    def abs_min(self) -> np.ndarray:
-        """``min |x|`` over the interval (0 if it contains 0).
-
-        Returns
-        -------
-        numpy.ndarray
-        """
-        return np.where((self.lo <= 0) & (self.hi >= 0), 0.0, np.minimum(np.abs(self.lo), np.abs(self.hi)))
-
-    def hull(self, other: "Interval") -> "Interval":
-        """Smallest interval containing both.
-
-        Parameters
-        ----------
-        other : Interval
-
-        Returns
-        -------
-        Interval
-        """
-        return Interval(np.minimum(self.lo, other.lo), np.maximum(self.hi, other.hi))
-
-
-def _as_interval(x: "Interval | float | np.ndarray") -> Interval:
-    return x if isinstance(x, Interval) else Interval.point(x)
-
-
-def _widen_trig(x: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    eps = _TRIG * (1.0 + np.abs(scale))
-    return x - eps, x + eps
-
-
-def min_cos(t_lo: np.ndarray, t_hi: np.ndarray) -> np.ndarray:
-    """A lower bound of ``min cos t`` over ``[t_lo, t_hi]``.
-
-    Parameters
-    ----------
-    t_lo, t_hi : numpy.ndarray
-        Phase interval (radians, unwrapped).
-
-    Returns
-    -------
-    numpy.ndarray
-    """
-    return -_cos_range(-np.asarray(t_hi) + np.pi, -np.asarray(t_lo) + np.pi)[1]
-
-
-def _cos_range(t_lo: np.ndarray, t_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Enclosure of ``cos`` over ``[t_lo, t_hi]``."""
-    t_lo, t_hi = np.broadcast_arrays(np.asarray(t_lo, float), np.asarray(t_hi, float))
-    full = ~(t_hi - t_lo < TWO_PI) | ~np.isfinite(t_lo) | ~np.isfinite(t_hi)
-    a = np.where(full, 0.0, t_lo)
-    b = np.where(full, 0.0, t_hi)
-    ca, cb = np.cos(a), np.cos(b)
-    lo = np.minimum(ca, cb)
-    hi = np.maximum(ca, cb)
-    # an extremum inside: a multiple of 2 pi (cos = 1) or an odd multiple of pi (cos = -1)
-    k_max = np.ceil(a / TWO_PI)
-    has_max = k_max * TWO_PI <= b
-    k_min = np.ceil((a - np.pi) / TWO_PI)
-    has_min = k_min * TWO_PI + np.pi <= b
-    scale = np.maximum(np.abs(a), np.abs(b))
-    lo = np.where(has_min | full, -1.0, _widen_trig(lo, scale)[0])
-    hi = np.where(has_max | full, 1.0, _widen_trig(hi, scale)[1])
-    return np.maximum(lo, -1.0), np.minimum(hi, 1.0)
-
-
-def _sin_range(t_lo: np.ndarray, t_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return _cos_range(np.asarray(t_lo) - np.pi / 2, np.asarray(t_hi) - np.pi / 2)
+# Interval and min_cos are re-exported from real_intervals
+__all__ = ["Rect", "Sector", "sup_t", "sup_s", "zpk_sector", "zpk_tail_bound", "poly_rect", "poly_tail_ratio_bound"]
 
 
 @dataclass(frozen=True)
@@ -302,7 +92,7 @@ class Rect:
             r_hi = up(up(np.hypot(np.maximum(np.abs(x0), np.abs(x1)), np.maximum(np.abs(y0), np.abs(y1)))))
             cx = np.where(np.isfinite(x0 + x1), 0.5 * (x0 + x1), np.where(np.isfinite(x0), x0, x1))
             cy = np.where(np.isfinite(y0 + y1), 0.5 * (y0 + y1), np.where(np.isfinite(y0), y0, y1))
-            centre = np.arctan2(_nan_to(cy, 0.0), _nan_to(cx, 1.0))
+            centre = np.arctan2(nan_to(cy, 0.0), nan_to(cx, 1.0))
             ds = []
             for x in (x0, x1):
                 for y in (y0, y1):
@@ -311,8 +101,8 @@ class Rect:
             d_lo, d_hi = np.minimum.reduce(ds), np.maximum.reduce(ds)
         finite = np.isfinite(x0) & np.isfinite(x1) & np.isfinite(y0) & np.isfinite(y1)
         bad = zero | ~finite | np.isnan(d_lo) | np.isnan(d_hi)
-        t_lo, _ = _widen_trig(centre + d_lo, centre)
-        _, t_hi = _widen_trig(centre + d_hi, centre)
+        t_lo, _ = widen_trig(centre + d_lo, centre)
+        _, t_hi = widen_trig(centre + d_hi, centre)
         t_lo = np.where(bad, -np.pi, t_lo)
         t_hi = np.where(bad, np.pi + TWO_PI, t_hi)
         r_hi = np.where(finite, r_hi, np.inf)
@@ -370,8 +160,8 @@ class Sector:
 
     def __mul__(self, other: "Sector") -> "Sector":
         with np.errstate(invalid="ignore", over="ignore"):
-            lo = _nan_to(self.r.lo * other.r.lo, 0.0)
-            hi = _nan_to(self.r.hi * other.r.hi, np.inf)
+            lo = nan_to(self.r.lo * other.r.lo, 0.0)
+            hi = nan_to(self.r.hi * other.r.hi, np.inf)
         t = self.t + other.t
         return Sector(Interval(np.maximum(down(lo), 0.0), up(hi)), t)
 
@@ -397,8 +187,8 @@ class Sector:
         -------
         Rect
         """
-        c = Interval(*_cos_range(self.t.lo, self.t.hi))
-        s = Interval(*_sin_range(self.t.lo, self.t.hi))
+        c = Interval(*cos_range(self.t.lo, self.t.hi))
+        s = Interval(*sin_range(self.t.lo, self.t.hi))
         return Rect(self.r * c, self.r * s)
 
 
@@ -414,6 +204,12 @@ def _q_min(x: Interval, c: np.ndarray) -> np.ndarray:
     return np.where(big, np.inf, q.lo)
 
 
+def select_sector(mask: np.ndarray, a: Sector, b: Sector) -> Sector:
+    """Elementwise ``a`` where ``mask`` holds, else ``b`` (sectors of broadcastable shapes)."""
+    return Sector(Interval(np.where(mask, a.r.lo, b.r.lo), np.where(mask, a.r.hi, b.r.hi)),
+                  Interval(np.where(mask, a.t.lo, b.t.lo), np.where(mask, a.t.hi, b.t.hi)))
+
+
 def sup_t(sector: Sector) -> np.ndarray:
     """Upper bound of ``|L/(1+L)|`` over the sector of ``L`` (``inf`` if it may contain -1).
 
@@ -426,8 +222,7 @@ def sup_t(sector: Sector) -> np.ndarray:
     -------
     numpy.ndarray
     """
-    c = min_cos(sector.t.lo, sector.t.hi)
-    return _sup_from_q(_q_min(sector.inverse().r, c))
+    return _sup_at_min_cos(sector.inverse().r, sector)
 
 
 def sup_s(sector: Sector) -> np.ndarray:
@@ -442,8 +237,12 @@ def sup_s(sector: Sector) -> np.ndarray:
     -------
     numpy.ndarray
     """
-    c = min_cos(sector.t.lo, sector.t.hi)
-    return _sup_from_q(_q_min(sector.r, c))
+    return _sup_at_min_cos(sector.r, sector)
+
+
+def _sup_at_min_cos(x: Interval, sector: Sector) -> np.ndarray:
+    """``sup 1 / sqrt(x^2 + 2 c x + 1)`` over the radii ``x`` at the smallest cosine of the sector's phases."""
+    return _sup_from_q(_q_min(x, min_cos(sector.t.lo, sector.t.hi)))
 
 
 def _sup_from_q(q: np.ndarray) -> np.ndarray:
@@ -470,8 +269,8 @@ def _factor_sector(root: np.ndarray, w_lo: np.ndarray, w_hi: np.ndarray) -> Sect
     r_lo = np.maximum(down(down(np.hypot(a, tmin))), 0.0)
     r_hi = up(up(np.hypot(a, tmax)))
     p0, p1 = _segment_phase(a, t0), _segment_phase(a, t1)
-    lo, _ = _widen_trig(np.minimum(p0, p1), np.pi)
-    _, hi = _widen_trig(np.maximum(p0, p1), np.pi)
+    lo, _ = widen_trig(np.minimum(p0, p1), np.pi)
+    _, hi = widen_trig(np.maximum(p0, p1), np.pi)
     through = r_lo <= 0.0
     lo = np.where(through, -np.pi, lo)
     hi = np.where(through, 3 * np.pi, hi)
