@@ -23,7 +23,9 @@ module              concept
 ``elements``        controller elements (gain, poles, zeros, lead-lag, notch, ...)
 ``controller``      the factored :class:`Controller` (a python-control citizen)
 ``realisation``     well-scaled state-space realisations
-``families``        state-space plant families, closed-loop families, frequency responses
+``family_evaluator`` batched frequency responses of a state-space family
+``plant_families``  state-space plant families (batch axes last)
+``families``        closed-loop families of a plant family, closed-loop magnitudes
 ``delay``           plant families with transport delays, Pade approximants
 ``stability``       closed-loop stability of a family or a nominal plant
 ``merit``           the loop shaper's vectorised merit and stability barrier
@@ -70,6 +72,8 @@ from .horowitz import *  # noqa: F401,F403
 from .elements import *  # noqa: F401,F403
 from .controller import *  # noqa: F401,F403
 from .realisation import *  # noqa: F401,F403
+from .family_evaluator import *  # noqa: F401,F403
+from .plant_families import *  # noqa: F401,F403
 from .families import *  # noqa: F401,F403
 from .delay import *  # noqa: F401,F403
 from .stability import *  # noqa: F401,F403
@@ -94,14 +98,14 @@ from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (box_plants, real_intervals, bound_checks, design_check, frequency_checks, bound_type, cancellation, certify, checks, closed_loop_bounds, controller, delay,
+from . import (box_plants, family_evaluator, plant_families, real_intervals, bound_checks, design_check, frequency_checks, bound_type, cancellation, certify, checks, closed_loop_bounds, controller, delay,
                delay_simulation, discretisation, elements, general_bounds, general_specs, tracking_specs, interval_sets, tracking_bounds, enclosures, families, gallery,
                hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
                shaping_page, simulation, spec_base, specs, stability, templates, time_metrics, time_signals, validation)
 
 #: The submodules, in workflow order.
 MODULES = (validation, interval, templates, spec_base, specs, general_specs, tracking_specs, interval_sets, bound_checks, bound_type, general_bounds,
-           closed_loop_bounds, tracking_bounds, horowitz, elements, controller, realisation, families, delay,
+           closed_loop_bounds, tracking_bounds, horowitz, elements, controller, realisation, family_evaluator, plant_families, families, delay,
            stability, merit, loopshape, iteration, prefilter, discretisation, time_signals, simulation, time_metrics,
            delay_simulation, frequency_checks, design_check, checks, hardware_specs, cancellation,
            real_intervals, enclosures, box_plants, certify, plots, shaping_page, gallery)
