@@ -8,6 +8,7 @@ module              concept
 ==================  =====================================================================
 ``validation``      argument checks, weight magnitudes, nominal-plant values
 ``interval``        interval transfer functions (exact value sets)
+``boundaries``      ordered boundaries of point clouds on the Nichols plane
 ``templates``       templates: value sets of a plant family at chosen frequencies
 ``spec_base``       the spec kinds and formulas, band and weight of every spec
 ``specs``           the closed-loop magnitude specs
@@ -57,6 +58,7 @@ check_design / simulate_family -> plots.
 
 from .validation import *  # noqa: F401,F403
 from .interval import *  # noqa: F401,F403
+from .boundaries import *  # noqa: F401,F403
 from .templates import *  # noqa: F401,F403
 from .spec_base import *  # noqa: F401,F403
 from .specs import *  # noqa: F401,F403
@@ -98,13 +100,13 @@ from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (box_plants, family_evaluator, plant_families, real_intervals, bound_checks, design_check, frequency_checks, bound_type, cancellation, certify, checks, closed_loop_bounds, controller, delay,
+from . import (boundaries, box_plants, family_evaluator, plant_families, real_intervals, bound_checks, design_check, frequency_checks, bound_type, cancellation, certify, checks, closed_loop_bounds, controller, delay,
                delay_simulation, discretisation, elements, general_bounds, general_specs, tracking_specs, interval_sets, tracking_bounds, enclosures, families, gallery,
                hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
                shaping_page, simulation, spec_base, specs, stability, templates, time_metrics, time_signals, validation)
 
 #: The submodules, in workflow order.
-MODULES = (validation, interval, templates, spec_base, specs, general_specs, tracking_specs, interval_sets, bound_checks, bound_type, general_bounds,
+MODULES = (validation, interval, boundaries, templates, spec_base, specs, general_specs, tracking_specs, interval_sets, bound_checks, bound_type, general_bounds,
            closed_loop_bounds, tracking_bounds, horowitz, elements, controller, realisation, family_evaluator, plant_families, families, delay,
            stability, merit, loopshape, iteration, prefilter, discretisation, time_signals, simulation, time_metrics,
            delay_simulation, frequency_checks, design_check, checks, hardware_specs, cancellation,

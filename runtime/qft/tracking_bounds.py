@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .boundaries import nichols_boundary
 from .bound_checks import check_phases, check_positive, check_template
 from .bound_type import Bound
 from .interval_sets import allowed_from_forbidden, db, stack_rows
@@ -192,8 +193,6 @@ def tracking_on_boundary(t: np.ndarray, p0: complex, delta_db: float, phases: np
 
     This bounds the REGION the boundary encloses; :func:`tracking_bound` of the whole cloud is
     the exact bound of the samples themselves and, being near-linear now, is as cheap."""
-    from .templates import nichols_boundary  # templates does not import bounds: no cycle
-
     rel = t / p0
     phase = np.rad2deg(np.angle(rel))
     if np.ptp(phase) >= 180.0:
