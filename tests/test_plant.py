@@ -7,7 +7,7 @@ import numpy
 import pytest
 
 from trilayer.generated.coupling import moment_gain
-from trilayer.runtime.model import admittance, fem, params, plant
+from trilayer.runtime.model import admittance, fem, params, plant, plant_family
 from trilayer.runtime.paper import tables
 from trilayer.runtime.qft.interval import IntervalTF
 
@@ -176,7 +176,7 @@ def test_box_builders(p):
 def test_chunked_evaluation_equals_per_member(p, monkeypatch):
     fam = plant.family(p, tables.eq11(), (0.0, 30e-6), sampling="random", n_samples=23,
                        seed=5)
-    monkeypatch.setattr(plant, "_CHUNK_ENTRIES", 3 * OMEGA.size * 12)   # 3 members per chunk
+    monkeypatch.setattr(plant_family, "_CHUNK_ENTRIES", 3 * OMEGA.size * 12)   # 3 members per chunk
     R = fam.response(OMEGA)
     for i in (0, 2, 3, 22):
         numpy.testing.assert_allclose(R[i], fam.subset([i]).response(OMEGA)[0], rtol=1e-14)
