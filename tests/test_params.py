@@ -115,3 +115,22 @@ def test_dump_failure_leaves_old_file_intact(tmp_path, monkeypatch):
         params.dump(params.paper().with_(R=99.0), path)
     assert path.read_text() == before
     assert [f.name for f in tmp_path.iterdir()] == ["p.toml"]
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"R = = 3\n", "malformed TOML"),
+    (b"R = 1\n\xff\n", "not UTF-8"),
+    (b"a = " + b"[" * 2000 + b"]" * 2000 + b"\n", "nested too deeply"),
+    (b"#" * (params.MAX_FILE_BYTES + 1), "larger than"),
+])
+def test_parameter_and_hardware_files_are_read_by_one_reader(tmp_path, content, message):
+    from trilayer.runtime.model import hardware
+
+    path = tmp_path / "bad.toml"
+    path.write_bytes(content)
+    errors = []
+    for load in (params.load, hardware.load):
+        with pytest.raises(ValueError, match=message) as info:
+            load(path)
+        errors.append(str(info.value))
+    assert errors[0] == errors[1] and errors[0].startswith(str(path))

@@ -48,10 +48,9 @@ import dataclasses
 import math
 import os
 import pathlib
-import tomllib
 from typing import Any
 
-from trilayer.runtime.model.params import MAX_FILE_BYTES, short_repr
+from trilayer.runtime.model.params import read_toml, short_repr
 
 __all__ = ["Hardware", "HARDWARE_INFO", "default", "load", "from_mapping"]
 
@@ -242,13 +241,5 @@ def load(path: str | os.PathLike) -> Hardware:
     1.5
     """
     path = pathlib.Path(path)
-    with open(path, "rb") as stream:
-        raw = stream.read(MAX_FILE_BYTES + 1)
-    if len(raw) > MAX_FILE_BYTES:
-        raise ValueError(f"{path}: larger than {MAX_FILE_BYTES} bytes")
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError, ValueError, RecursionError) as error:
-        raise ValueError(f"{path}: malformed TOML: {short_repr(' '.join(str(error).split()), 200)}") \
-            from None
+    data = read_toml(path)
     return from_mapping(data.get("hardware", {}), str(path))

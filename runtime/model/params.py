@@ -77,7 +77,7 @@ import scipy.optimize
 
 from trilayer.generated.beam_element import flexural_rigidity
 
-__all__ = ["Parameters", "paper", "identify_rho_a", "cantilever_beta_l", "load", "dump",
+__all__ = ["Parameters", "paper", "identify_rho_a", "cantilever_beta_l", "load", "read_toml", "dump",
            "FIELD_INFO", "GROUPS", "short_repr"]
 
 
@@ -417,6 +417,50 @@ def paper() -> Parameters:
                       damping_ratio=0.03)
 
 
+def read_toml(path: str | os.PathLike) -> dict[str, Any]:
+    """The table of a TOML parameter file, read whole and size-checked (shared by
+    :func:`load` and :func:`trilayer.runtime.model.hardware.load`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        the TOML file.
+
+    Returns
+    -------
+    dict
+        The parsed top-level table.
+
+    Raises
+    ------
+    ValueError
+        A file over :data:`MAX_FILE_BYTES`, non-UTF-8 bytes or malformed TOML (also nesting too
+        deep); the message is one line starting with the file name.
+    """
+    path = pathlib.Path(path)
+    with open(path, "rb") as stream:
+        raw = stream.read(MAX_FILE_BYTES + 1)
+    if len(raw) > MAX_FILE_BYTES:
+        raise ValueError(f"{path}: larger than {MAX_FILE_BYTES} bytes; a parameter file is a "
+                         "short flat table of numbers")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path}: not UTF-8 text (byte 0x{raw[error.start]:02x} at offset "
+                         f"{error.start}); TOML files are UTF-8") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        message = " ".join(str(error).split())
+        raise ValueError(f"{path}: malformed TOML: {message[:200]}") from None
+    except ValueError as error:  # e.g. an integer over Python's digit limit
+        raise ValueError(f"{path}: malformed TOML: {short_repr(str(error), 200)}") from None
+    except RecursionError:
+        raise ValueError(f"{path}: malformed TOML: arrays or tables nested too deeply; expected "
+                         "a flat table of numbers") from None
+    return data
+
+
 def load(path: str | os.PathLike) -> Parameters:
     """Read :class:`Parameters` from a TOML file (schema in the module docstring).
 
@@ -448,26 +492,7 @@ def load(path: str | os.PathLike) -> Parameters:
     3e-05
     """
     path = pathlib.Path(path)
-    with open(path, "rb") as stream:
-        raw = stream.read(MAX_FILE_BYTES + 1)
-    if len(raw) > MAX_FILE_BYTES:
-        raise ValueError(f"{path}: larger than {MAX_FILE_BYTES} bytes; a parameter file is a "
-                         "short flat table of numbers")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as error:
-        raise ValueError(f"{path}: not UTF-8 text (byte 0x{raw[error.start]:02x} at offset "
-                         f"{error.start}); TOML files are UTF-8") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        message = " ".join(str(error).split())
-        raise ValueError(f"{path}: malformed TOML: {message[:200]}") from None
-    except ValueError as error:  # e.g. an integer over Python's digit limit
-        raise ValueError(f"{path}: malformed TOML: {short_repr(str(error), 200)}") from None
-    except RecursionError:
-        raise ValueError(f"{path}: malformed TOML: arrays or tables nested too deeply; expected "
-                         "a flat table of numbers") from None
+    data = read_toml(path)
     base = data.pop("base", None)
     data.pop("hardware", None)  # the drive electronics: trilayer.runtime.model.hardware.load
     if base is not None and base != "paper":
