@@ -3,54 +3,54 @@
 Every workflow name is here, built from the modules' ``__all__`` (as python-control builds
 ``control``):
 
-==================  =====================================================================
-module              concept
-==================  =====================================================================
-``validation``      argument checks, weight magnitudes, nominal-plant values
-``interval``        interval transfer functions (exact value sets)
-``boundaries``      ordered boundaries of point clouds on the Nichols plane
-``templates``       templates: value sets of a plant family at chosen frequencies
-``spec_base``       the spec kinds and formulas, band and weight of every spec
-``specs``           the closed-loop magnitude specs
-``general_specs``   general specs ``|(A + B L)/(C + D L)| <= W`` (tracking error, reference effort)
-``tracking_specs``  the tracking spec, step specs and their tolerance models
-``interval_sets``   magnitude-interval sets per phase (complement of a union, intersection)
-``bound_checks``    argument checks of the bound computations
-``bound_type``      the :class:`Bound` type (allowed open-loop magnitudes per phase)
-``general_bounds``  bounds of the general form ``|(A + B L)/(C + D L)| <= W``, disk uncertainty
-``closed_loop_bounds`` closed-form bounds of the closed-loop magnitude specs
-``tracking_bounds`` tracking bounds (extreme pairs), enclosure bounds
-``horowitz``        Horowitz bounds on the nominal open loop (:func:`bounds`, :func:`bound`)
-``elements``        controller elements (gain, poles, zeros, lead-lag, notch, ...)
-``controller``      the factored :class:`Controller` (a python-control citizen)
-``realisation``     well-scaled state-space realisations
-``family_evaluator`` batched frequency responses of a state-space family
-``plant_families``  state-space plant families (batch axes last)
-``families``        closed-loop families of a plant family, closed-loop magnitudes
-``delay``           plant families with transport delays, Pade approximants
-``stability``       closed-loop stability of a family or a nominal plant
-``merit``           the loop shaper's vectorised merit and stability barrier
-``loopshape``       automatic loop shaping (:func:`shape_loop`)
-``iteration``       shape, check densely, add failing frequencies, reshape
-``prefilter``       automatic prefilter design
-``discretisation``  batched matrix exponentials, exact discretisation
-``time_signals``    time grids, exogenous signals, the FamilyTimeResponse result
-``simulation``      batched time simulation of closed-loop families
-``time_metrics``    step-response metrics and envelopes, peak values of responses
-``delay_simulation`` time simulation of delay families (a delay line on the samples)
-``frequency_checks`` dense frequency-domain checks of a design (:func:`check_frequency_specs`)
-``design_check``    the result of a design check, its report rows and JSON form
-``checks``          dense checks of a finished design (:func:`check_design`)
-``real_intervals``  outward-rounded real intervals, rigorous cos/sin ranges
-``enclosures``      outward-rounded rectangle and polar-sector enclosures, closed-loop suprema
-``box_plants``      uncertain plant families over a parameter box (:class:`BoxPlant`)
-``certify``         certified verification over a parameter box (:func:`certify_specs`)
-``hardware_specs``  specs from hardware limits: noise effort, unmodelled dynamics
-``cancellation``    the rule against cancelling lightly damped plant poles
-``plots``           Nichols charts and family plots
-``shaping_page``    the interactive loop-shaping page (HTML text; ``trilayer shape``)
-``gallery``         textbook QFT problems, solved and verified by brute force
-==================  =====================================================================
+======================  ===============================================================================
+module                  concept
+======================  ===============================================================================
+``validation``          argument checks, weight magnitudes, nominal-plant values
+``interval``            interval transfer functions (exact value sets)
+``boundaries``          ordered boundaries of point clouds on the Nichols plane
+``templates``           templates: value sets of a plant family at chosen frequencies
+``spec_base``           the spec kinds and formulas, band and weight of every spec
+``specs``               the closed-loop magnitude specs
+``general_specs``       general specs ``|(A + B L)/(C + D L)| <= W`` (tracking error, reference effort)
+``tracking_specs``      the tracking spec, step specs and their tolerance models
+``interval_sets``       magnitude-interval sets per phase (complement of a union, intersection)
+``bound_checks``        argument checks of the bound computations
+``bound_type``          the :class:`Bound` type (allowed open-loop magnitudes per phase)
+``general_bounds``      bounds of the general form ``|(A + B L)/(C + D L)| <= W``, disk uncertainty
+``closed_loop_bounds``  closed-form bounds of the closed-loop magnitude specs
+``tracking_bounds``     tracking bounds (extreme pairs), enclosure bounds
+``horowitz``            Horowitz bounds on the nominal open loop (:func:`bounds`, :func:`bound`)
+``elements``            controller elements (gain, poles, zeros, lead-lag, notch, ...)
+``controller``          the factored :class:`Controller` (a python-control citizen)
+``realisation``         well-scaled state-space realisations
+``family_evaluator``    batched frequency responses of a state-space family
+``plant_families``      state-space plant families (batch axes last)
+``families``            closed-loop families of a plant family, closed-loop magnitudes
+``delay``               plant families with transport delays, Pade approximants
+``stability``           closed-loop stability of a family or a nominal plant
+``merit``               the loop shaper's vectorised merit and stability barrier
+``loopshape``           automatic loop shaping (:func:`shape_loop`)
+``iteration``           shape, check densely, add failing frequencies, reshape
+``prefilter``           automatic prefilter design
+``discretisation``      batched matrix exponentials, exact discretisation
+``time_signals``        time grids, exogenous signals, the FamilyTimeResponse result
+``simulation``          batched time simulation of closed-loop families
+``time_metrics``        step-response metrics and envelopes, peak values of responses
+``delay_simulation``    time simulation of delay families (a delay line on the samples)
+``frequency_checks``    dense frequency-domain checks of a design (:func:`check_frequency_specs`)
+``design_check``        the result of a design check, its report rows and JSON form
+``checks``              dense checks of a finished design (:func:`check_design`)
+``real_intervals``      outward-rounded real intervals, rigorous cos/sin ranges
+``enclosures``          outward-rounded rectangle and polar-sector enclosures, closed-loop suprema
+``box_plants``          uncertain plant families over a parameter box (:class:`BoxPlant`)
+``certify``             certified verification over a parameter box (:func:`certify_specs`)
+``hardware_specs``      specs from hardware limits: noise effort, unmodelled dynamics
+``cancellation``        the rule against cancelling lightly damped plant poles
+``plots``               Nichols charts and family plots
+``shaping_page``        the interactive loop-shaping page (HTML text; ``trilayer shape``)
+``gallery``             textbook QFT problems, solved and verified by brute force
+======================  ===============================================================================
 
 Flow: templates -> specs -> bounds -> shape_loop (iterate_loop_shaping) -> design_prefilter ->
 check_design / simulate_family -> plots.
@@ -100,16 +100,20 @@ from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (boundaries, box_plants, family_evaluator, plant_families, real_intervals, bound_checks, design_check, frequency_checks, bound_type, cancellation, certify, checks, closed_loop_bounds, controller, delay,
-               delay_simulation, discretisation, elements, general_bounds, general_specs, tracking_specs, interval_sets, tracking_bounds, enclosures, families, gallery,
-               hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
-               shaping_page, simulation, spec_base, specs, stability, templates, time_metrics, time_signals, validation)
+from . import (bound_checks, bound_type, boundaries, box_plants, cancellation, certify, checks,
+               closed_loop_bounds, controller, delay, delay_simulation, design_check, discretisation,
+               elements, enclosures, families, family_evaluator, frequency_checks, gallery,
+               general_bounds, general_specs, hardware_specs, horowitz, interval, interval_sets,
+               iteration, loopshape, merit, plant_families, plots, prefilter, real_intervals,
+               realisation, shaping_page, simulation, spec_base, specs, stability, templates,
+               time_metrics, time_signals, tracking_bounds, tracking_specs, validation)
 
 #: The submodules, in workflow order.
-MODULES = (validation, interval, boundaries, templates, spec_base, specs, general_specs, tracking_specs, interval_sets, bound_checks, bound_type, general_bounds,
-           closed_loop_bounds, tracking_bounds, horowitz, elements, controller, realisation, family_evaluator, plant_families, families, delay,
-           stability, merit, loopshape, iteration, prefilter, discretisation, time_signals, simulation, time_metrics,
-           delay_simulation, frequency_checks, design_check, checks, hardware_specs, cancellation,
-           real_intervals, enclosures, box_plants, certify, plots, shaping_page, gallery)
+MODULES = (validation, interval, boundaries, templates, spec_base, specs, general_specs, tracking_specs,
+           interval_sets, bound_checks, bound_type, general_bounds, closed_loop_bounds, tracking_bounds,
+           horowitz, elements, controller, realisation, family_evaluator, plant_families, families, delay,
+           stability, merit, loopshape, iteration, prefilter, discretisation, time_signals, simulation,
+           time_metrics, delay_simulation, frequency_checks, design_check, checks, hardware_specs,
+           cancellation, real_intervals, enclosures, box_plants, certify, plots, shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]
