@@ -32,7 +32,12 @@ interconnection ``control.feedback(control.ss(G) * P, 1)`` with ``forced_respons
 same level (1.5e-5 on a second-order plant).  Only a closed-loop *transfer function* formed by
 polynomial products avoids it (3e-9 there), which is no route for high-order plant families.
 The printed coefficients of Eq. (40) have three significant digits, so the floor is far below
-the model's own uncertainty.
+the model's own uncertainty.  The *outputs* are not formed as ``C x`` of the new state (the
+control row of ``C`` would cancel ~1e10 terms at every sample and round the voltage to a
+``2^-18`` grid) but from the step vector, ``C [phi | g0 | g1]``, in which the fast controller
+modes have decayed: the control voltage is then as accurate as the plant output (7e-6 of the
+amplitude against the exact response in the test, where ``C x`` gave 2.8e-5 with sample-to-sample
+jumps of 6e-5).
 """
 
 from __future__ import annotations
