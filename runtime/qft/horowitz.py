@@ -60,7 +60,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .bound_checks import check_phases, check_positive, check_radius, check_template
+from .bound_checks import MAX_TEMPLATE_POINTS, check_phases, check_positive, check_radius, check_template  # noqa: F401
 from .bound_type import Bound
 from .closed_loop_bounds import closed_loop_exact, geometry_of
 from .general_bounds import general_intervals

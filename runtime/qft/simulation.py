@@ -45,7 +45,7 @@ from __future__ import annotations
 import numpy as np
 
 from .delay_simulation import simulate_delay_family  # noqa: F401 (re-export)
-from .discretisation import discretise, expm_batched  # noqa: F401 (re-export)
+from .discretisation import MAX_EXPM_NORM, discretise, expm_batched  # noqa: F401 (re-export)
 from .families import ClosedLoopFamily
 from .time_metrics import ResponseMetrics, StepMetrics, step_envelope, step_metrics  # noqa: F401 (re-export)
 from .time_signals import FamilyTimeResponse, Signal, sampled_inputs

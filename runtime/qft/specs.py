@@ -39,7 +39,8 @@ from typing import Callable
 
 import numpy as np
 
-from .general_specs import GeneralSpec, general_spec, reference_control_effort, tracking_error  # noqa: F401
+from .general_specs import (Coefficient, GeneralSpec, general_spec, reference_control_effort,  # noqa: F401
+                            tracking_error)
 from .spec_base import (FORMULA, GENERAL_KINDS, MAGNITUDE_KINDS, SPEC_KINDS, Band, Limit,  # noqa: F401
                         Weighted, check_band, check_limit)
 from .tracking_specs import (StepSpec, ToleranceCheck, TrackingSpec, check_tolerance_models,  # noqa: F401
