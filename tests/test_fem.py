@@ -6,7 +6,7 @@ import numpy
 import pytest
 import scipy.optimize
 
-from trilayer.runtime.model import fem, params
+from trilayer.runtime.model import fem, fem_eigen, fem_subspace, params
 from trilayer.runtime.paper import errata as paper_errata
 from trilayer.runtime.paper import mechanics_check
 
@@ -364,7 +364,7 @@ def test_assembly_is_linear_in_elements():
 def test_2000_elements_in_bounded_memory():
     import tracemalloc
     fem.natural_frequencies(1.0, 1.0, 1.0, 2000, n_modes=3)      # warm the cached factors
-    fem._banded_unit.cache_clear()
+    fem_subspace.banded_unit.cache_clear()
     tracemalloc.start()
     model = fem.cantilever(2.3, 0.7, 1.9, 2000, tip_mass=numpy.array([0.0, 0.5]), n_modes=3)
     peak = tracemalloc.get_traced_memory()[1]
@@ -397,8 +397,8 @@ def test_subspace_iteration_matches_dense_solver():
     n = 150                                                     # 300 DOFs: iterative for 4 modes
     args = (1.3e-7, 4e-4, 0.025, n)
     few = fem.cantilever(*args, tip_mass=tips, n_modes=4)
-    assert 2 * n >= fem._ITERATIVE_MIN_DOFS
-    fem._unit.cache_clear()
+    assert 2 * n >= fem_subspace.ITERATIVE_MIN_DOFS
+    fem_eigen._unit.cache_clear()
     all_modes = fem.cantilever(*args, tip_mass=tips)            # dense: every mode
     numpy.testing.assert_allclose(few.omega, all_modes.omega[:4], rtol=1e-13)
     scale = numpy.abs(all_modes.shapes[:, :4]).max(axis=0)
@@ -510,17 +510,17 @@ def test_generic_paths_agree(monkeypatch):
     import dataclasses
     tips = numpy.array([0.0, 1e-5, 4e-5])
     reference = fem.cantilever(1.0e-7, 4e-4, 0.025, 6, tip_mass=tips)
-    unit = fem._unit(6)
-    monkeypatch.setattr(fem, "_unit", lambda n: dataclasses.replace(unit, tip_dof=None))
+    unit = fem_eigen._unit(6)
+    monkeypatch.setattr(fem_eigen, "_unit", lambda n: dataclasses.replace(unit, tip_dof=None))
     general_tip = fem.cantilever(1.0e-7, 4e-4, 0.025, 6, tip_mass=tips)
     numpy.testing.assert_allclose(general_tip.omega, reference.omega, rtol=1e-13)
     numpy.testing.assert_allclose(general_tip.shapes, reference.shapes, rtol=1e-10, atol=1e-10
                                   * numpy.abs(reference.shapes).max())
     monkeypatch.undo()
-    monkeypatch.setattr(fem, "_curvature_factor", lambda: None)
-    fem._unit.cache_clear()
+    monkeypatch.setattr(fem_eigen, "_curvature_factor", lambda: None)
+    fem_eigen._unit.cache_clear()
     try:
         cholesky = fem.cantilever(1.0e-7, 4e-4, 0.025, 6, tip_mass=tips)
     finally:
-        fem._unit.cache_clear()
+        fem_eigen._unit.cache_clear()
     numpy.testing.assert_allclose(cholesky.omega, reference.omega, rtol=1e-12)
