@@ -524,3 +524,89 @@ def test_generic_paths_agree(monkeypatch):
     finally:
         fem_eigen._unit.cache_clear()
     numpy.testing.assert_allclose(cholesky.omega, reference.omega, rtol=1e-12)
+
+
+# ---------------------------------------------------------------- the secular-equation solver
+
+def _mpmath_pencil(K, M, dps=40):
+    """Eigenvalues (ascending) and mass-normalised vectors (tip deflection >= 0) by mpmath."""
+    mpmath = pytest.importorskip("mpmath")
+    mpmath.mp.dps = dps
+    L = mpmath.cholesky(mpmath.matrix(M.tolist()))
+    Li = L ** -1
+    E, Q = mpmath.eigsy(Li * mpmath.matrix(K.tolist()) * Li.T)
+    order = sorted(range(len(E)), key=lambda j: E[j])
+    X = Li.T * Q
+    lam = numpy.array([float(E[j]) for j in order])
+    V = numpy.array([[float(X[a, j]) for j in order] for a in range(K.shape[0])])
+    return lam, V * numpy.where(V[-2] < 0, -1.0, 1.0)
+
+
+@pytest.mark.parametrize("r", [2e-21, 1e-17, 3.2e-5, 0.37, 7.0, 23.2, 1e3, 1e10])
+def test_secular_eigenpairs_match_mpmath(r):
+    # every eigenvalue to a few ulps and every vector to rounding of its largest entry, far
+    # beyond the batched eigh of the benchmark's plain code (3e-11 on the frequencies)
+    n = 6
+    lam, V = fem_eigen.unit_eigen(n, numpy.array([r]), 2 * n)
+    assert fem_eigen._unit(n).secular is not None                     # the secular path ran
+    M, K, _ = fem.system_matrices(1.0, 1.0, float(n), n, tip_mass=r)   # unit elements
+    exact, X = _mpmath_pencil(K, M)
+    numpy.testing.assert_allclose(lam[0], exact, rtol=1e-14)
+    scale = numpy.abs(X).max(axis=0)
+    numpy.testing.assert_allclose(V[0] / scale, X / scale, rtol=0, atol=2e-14)
+
+
+def test_secular_blocks_and_first_order_members_match_refined_eigh():
+    # more members than one block, light members (r <= r_small, first-order branch) among
+    # them, against the independent dense path (batched eigh of the flexibility form, refined)
+    n = 4
+    u = fem_eigen._unit(n)
+    rng = numpy.random.default_rng(3)
+    r = rng.uniform(0.0, 30.0, 2500)
+    r[::7] = 0.0
+    r[1::11] = u.secular.r_small * rng.uniform(0.0, 1.0, r[1::11].size)
+    lam, V = fem_eigen.unit_eigen(n, r, 2 * n)
+    ref_lam, ref_V, _ = fem_eigen._refine(u, u.H, fem_eigen._vectors_eigh(u, r), r, 2 * n,
+                                          max_passes=4)
+    numpy.testing.assert_allclose(lam, ref_lam, rtol=1e-13)
+    numpy.testing.assert_allclose(V, ref_V, rtol=0, atol=1e-12 * numpy.abs(ref_V).max())
+    M = u.M0 + r[:, None, None] * u.T
+    numpy.testing.assert_allclose(numpy.swapaxes(V, 1, 2) @ M @ V,
+                                  numpy.broadcast_to(numpy.eye(2 * n), M.shape), atol=1e-13)
+
+
+def test_secular_solver_on_a_generic_rank_one_pencil():
+    # K = Q diag(P) Q^T, M0 = 1 (so V0 = Q), a point mass on DOF 2: against scipy per member
+    scipy_linalg = pytest.importorskip("scipy.linalg")
+    from trilayer.runtime.model import fem_secular
+    rng = numpy.random.default_rng(11)
+    N = 7
+    P = numpy.sort(rng.uniform(0.5, 50.0, N))
+    Q, _ = numpy.linalg.qr(rng.standard_normal((N, N)))
+    data = fem_secular.secular_data(P, Q, tip_dof=2)
+    r = numpy.array([0.0, 1e-3, 0.8, 5.0, 300.0])
+    lam, V = fem_secular.tip_mass_eigen(data, r, 4)
+    K = Q @ numpy.diag(P) @ Q.T
+    for i, m in enumerate(r):
+        M = numpy.eye(N)
+        M[2, 2] += m
+        ref, X = scipy_linalg.eigh(K, M)
+        X = X * numpy.where(X[2] < 0, -1.0, 1.0)
+        numpy.testing.assert_allclose(lam[i], ref[:4], rtol=1e-12)
+        numpy.testing.assert_allclose(V[i], X[:, :4], rtol=0, atol=1e-12)
+    # a mode that leaves the tip at rest, or a repeated pole, cannot be handled: None
+    Q0 = numpy.eye(N)
+    assert fem_secular.secular_data(P, Q0, tip_dof=2) is None
+    assert fem_secular.secular_data(numpy.r_[P[:1], P[:-1]], Q, tip_dof=2) is None
+
+
+def test_without_the_secular_data_the_dense_path_agrees(monkeypatch):
+    import dataclasses
+    tips = numpy.array([0.0, 2e-6, 4e-5])
+    reference = fem.cantilever(1.0e-7, 4e-4, 0.025, 6, tip_mass=tips)
+    unit = fem_eigen._unit(6)
+    monkeypatch.setattr(fem_eigen, "_unit", lambda n: dataclasses.replace(unit, secular=None))
+    dense = fem.cantilever(1.0e-7, 4e-4, 0.025, 6, tip_mass=tips)
+    numpy.testing.assert_allclose(dense.omega, reference.omega, rtol=1e-13)
+    numpy.testing.assert_allclose(dense.shapes, reference.shapes, rtol=0,
+                                  atol=1e-12 * numpy.abs(reference.shapes).max())
