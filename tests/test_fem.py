@@ -542,7 +542,7 @@ def _mpmath_pencil(K, M, dps=40):
     return lam, V * numpy.where(V[-2] < 0, -1.0, 1.0)
 
 
-@pytest.mark.parametrize("r", [2e-21, 1e-17, 3.2e-5, 0.37, 7.0, 23.2, 1e3, 1e10])
+@pytest.mark.parametrize("r", [2e-21, 1e-17, 3.2e-5, 0.37, 7.0, 23.2, 1e3, 1e10, 1e100])
 def test_secular_eigenpairs_match_mpmath(r):
     # every eigenvalue to a few ulps and every vector to rounding of its largest entry, far
     # beyond the batched eigh of the benchmark's plain code (3e-11 on the frequencies)
@@ -550,7 +550,7 @@ def test_secular_eigenpairs_match_mpmath(r):
     lam, V = fem_eigen.unit_eigen(n, numpy.array([r]), 2 * n)
     assert fem_eigen._unit(n).secular is not None                     # the secular path ran
     M, K, _ = fem.system_matrices(1.0, 1.0, float(n), n, tip_mass=r)   # unit elements
-    exact, X = _mpmath_pencil(K, M)
+    exact, X = _mpmath_pencil(K, M, dps=40 if r < 1e20 else 250)
     numpy.testing.assert_allclose(lam[0], exact, rtol=1e-14)
     scale = numpy.abs(X).max(axis=0)
     numpy.testing.assert_allclose(V[0] / scale, X / scale, rtol=0, atol=2e-14)
@@ -610,3 +610,12 @@ def test_without_the_secular_data_the_dense_path_agrees(monkeypatch):
     numpy.testing.assert_allclose(dense.omega, reference.omega, rtol=1e-13)
     numpy.testing.assert_allclose(dense.shapes, reference.shapes, rtol=0,
                                   atol=1e-12 * numpy.abs(reference.shapes).max())
+
+
+def test_absurd_tip_mass_ratio_is_a_value_error_not_nan():
+    # r = 1e100 is still resolved (test_secular_eigenpairs_match_mpmath); near 1e305 the
+    # tip-mass mode's eigenvalue leaves float64
+    heavy = fem.natural_frequencies(1.0, 1.0, 6.0, 6, tip_mass=1e100)
+    assert numpy.all(numpy.isfinite(heavy)) and numpy.all(numpy.diff(heavy, axis=0) > 0)
+    with pytest.raises(ValueError, match="tip mass ratio.*1e\\+305"):
+        fem.natural_frequencies(1.0, 1.0, 6.0, 6, tip_mass=1e305)

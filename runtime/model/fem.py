@@ -97,9 +97,12 @@ def _eigen(EI: numpy.ndarray, rho_a: numpy.ndarray, length: numpy.ndarray, n: in
         lam, V = unit_eigen(n, flat, n_modes)
     lam = lam.reshape(r.shape + lam.shape[1:])
     V = V.reshape(r.shape + V.shape[1:])
-    if numpy.any(lam <= 0):
-        raise ValueError("non-positive eigenvalue: the stiffness matrix is not positive definite "
-                         "(check EI, rho_a, length)")
+    if not numpy.all(lam > 0):                                   # NaN included
+        raise ValueError(
+            f"an eigenvalue is not positive and finite: the stiffness matrix is not positive "
+            f"definite (check EI, rho_a, length) or the tip mass ratio tip_mass / (rho_a * "
+            f"length / n_elements) = {float(r.max()):.3g} is beyond what float64 resolves "
+            f"(~1e300)")
     with numpy.errstate(over="ignore", invalid="ignore"):
         omega = numpy.sqrt(lam) * omega_scale[..., None]
         dof = numpy.stack([w_scale, theta_scale], axis=-1)                  # (..., 2)

@@ -120,7 +120,9 @@ def tip_mass_eigen(data: SecularData, r: numpy.ndarray, n_modes: int
     lam : numpy.ndarray, shape (m, n_modes)
         ascending eigenvalues, each to full relative accuracy.
     V : numpy.ndarray, shape (m, n_dof, n_modes)
-        mass-normalised modes (``V^T M(r) V = 1``), tip deflection > 0.
+        mass-normalised modes (``V^T M(r) V = 1``), tip deflection > 0. Checked against
+        mpmath up to ``r = 1e100``; beyond ``r ~ 1e300`` the tip-mass mode's eigenvalue leaves
+        float64 and the entries come out inf or NaN (the caller checks them).
     """
     r = numpy.asarray(r, dtype=float).reshape(-1)
     P, V0 = data.poles, data.modes
@@ -131,7 +133,8 @@ def tip_mass_eigen(data: SecularData, r: numpy.ndarray, n_modes: int
     work = _Work(n_modes, P.size, V0.shape[0], min(heavy.size, _BLOCK))
     for start in range(0, heavy.size, _BLOCK):      # blocks that stay in cache, buffers reused
         block = slice(start, start + _BLOCK)
-        lam_b, V_b = _solve(data, heavy[block], n_modes, work)
+        with numpy.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            lam_b, V_b = _solve(data, heavy[block], n_modes, work)   # (r > ~1e300: inf, NaN)
         lam_h[block] = lam_b.T
         V_h[block] = numpy.transpose(V_b, (2, 1, 0))
     if not numpy.any(small):
@@ -230,8 +233,7 @@ def _solve(data: SecularData, r: numpy.ndarray, n_modes: int, work: _Work
         positive = f > 0
         t_hi = numpy.where(positive, tau, t_hi)                # (exact: no blend arithmetic)
         t_lo = numpy.where(positive, t_lo, tau)
-        with numpy.errstate(divide="ignore", invalid="ignore"):
-            new = _bisect_outside(_step(psi, phi, dpsi, dphi, q1, q2, tau), t_lo, t_hi)
+        new = _bisect_outside(_step(psi, phi, dpsi, dphi, q1, q2, tau), t_lo, t_hi)
         step = new - tau
         stalled = numpy.abs(step) <= 2 * _EPS * numpy.abs(tau)     # below rounding: keep tau
         done |= stalled
