@@ -255,7 +255,9 @@ def _case_fem_eigen(quick: bool, repeats: int) -> CaseResult:
              "needs the shapes). Best plain: K = R R^T once, then one batched numpy.linalg.eigh "
              "of R^-1 (M0 + m T) R^-T for all tip masses; naive: K, M assembled once by a "
              "textbook loop, then per tip mass scipy.linalg.eigh(K, M0 + m T); the package path "
-             "includes its FEM assembly")
+             "includes its FEM assembly and solves the secular equation of the rank-one tip "
+             "mass in the unloaded modal basis (its eigenpairs agree with mpmath to ~2e-15, "
+             "the batched eigh's to ~3e-11: tests/test_fem.py)")
 
 
 # --------------------------------------------------------------------------------------------

@@ -6,10 +6,11 @@ entry added to the strided diagonal it occupies, dense or banded), the clamped r
 (first two DOFs), the tip mass is added to the last deflection DOF (Eq. 20), and the
 generalised symmetric eigenproblem ``K V = M V Lambda`` (Eq. 28) is solved for mass-normalised
 modes (Eq. 29-30) on the dimensionless mesh (unit elements: an exact integer stiffness shared by
-every member; see the eigen-solver section), by a batched dense solver or, for large meshes and
-few modes, by subspace iteration on banded factors in O(n) memory. With
-modal damping ``2 zeta omega_j`` (Eq. 32-37) the tip deflection per unit actuation moment is
-(Eq. 38-39)::
+every member; :mod:`~trilayer.runtime.model.fem_eigen`): for the point tip mass from the secular
+equation in the basis of the unloaded modes (:mod:`~trilayer.runtime.model.fem_secular`), else
+by a batched dense solver, or for large meshes and few modes by subspace iteration on banded
+factors in O(n) memory (:mod:`~trilayer.runtime.model.fem_subspace`). With modal damping
+``2 zeta omega_j`` (Eq. 32-37) the tip deflection per unit actuation moment is (Eq. 38-39)::
 
     y_tip(s) / T_a(s) = sum_j  phi_tip,j Qbar_j / (s^2 + 2 zeta_j omega_j s + omega_j^2),
 
@@ -25,6 +26,11 @@ the batch axes are moved to the front so that :mod:`numpy.linalg` works on stack
 
 Free DOFs after clamping, in order: ``[w_1, theta_1, w_2, theta_2, ..., w_n, theta_n]`` (node 1 is
 the first node after the root, node ``n`` the tip); ``theta`` is the slope ``dw/dx``.
+
+Modules: this one (parameters in, :class:`BeamModel` out),
+:mod:`~trilayer.runtime.model.fem_assembly` (elements, assembly),
+:mod:`~trilayer.runtime.model.fem_modal` (the modal model and its responses) and the three
+solver modules above; every public name is importable from here.
 
 The paper's Tables 4 and 5 are compared with this model in
 :mod:`trilayer.runtime.paper.mechanics_check`; convergence studies are in

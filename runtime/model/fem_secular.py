@@ -239,7 +239,7 @@ def _solve(data: SecularData, r: numpy.ndarray, n_modes: int, work: _Work
         done |= stalled
         step *= ~done
         tau = tau + step
-    else:  # pragma: no cover - bisection alone halves the bracket to rounding in ~110 steps
+    else:  # pragma: no cover - quadratic steps (a step leaving the bracket bisects it)
         raise numpy.linalg.LinAlgError("the secular equation did not converge")
     # vectors y_j = g_j / (P_j - lam), tip deflection 1 / (r lam), mass norm f'(lam)
     slope = dS[:, 0] + dS[:, 1] + t0 / lam
