@@ -49,7 +49,6 @@ class _Unit:
     B0: numpy.ndarray          # (N, N) H^T M0 H
     B1: numpy.ndarray          # (N, N) H^T T H (rank one for a point mass)
     tip_dof: int | None        # T = e_j e_j^T (a point mass on DOF j), or None
-    HQ: numpy.ndarray          # (N, N) H Q0, B0 = Q0 diag(d) Q0^T
     K: numpy.ndarray           # (N, N) K_hat (integer entries)
     Hinv: numpy.ndarray        # (N, N) H^-1 = W^1/2 G (or R^T)
     secular: fem_secular.SecularData | None = None   # unloaded modes, for a point tip mass
@@ -102,19 +101,19 @@ def _unit(n: int) -> _Unit:
         Hinv = R.T
     B0, B1 = H.T @ M0 @ H, H.T @ T @ H
     B0, B1 = 0.5 * (B0 + B0.T), 0.5 * (B1 + B1.T)
-    _, Q0 = numpy.linalg.eigh(B0)
     nonzero = numpy.argwhere(T)
     tip_dof = (int(nonzero[0, 0]) if len(nonzero) == 1 and nonzero[0, 0] == nonzero[0, 1]
                and T[tuple(nonzero[0])] == 1.0 else None)
-    HQ = H @ Q0
-    for a in (M0, H, T, B0, B1, HQ, K, Hinv):
+    for a in (M0, H, T, B0, B1, K, Hinv):
         a.flags.writeable = False
-    u = _Unit(n=n, M0=M0, H=H, T=T, B0=B0, B1=B1, tip_dof=tip_dof, HQ=HQ, K=K, Hinv=Hinv)
+    u = _Unit(n=n, M0=M0, H=H, T=T, B0=B0, B1=B1, tip_dof=tip_dof, K=K, Hinv=Hinv)
     if tip_dof is None:
         return u
-    # the unloaded modes: eigenvectors of B0 (descending d: ascending lam), refined
+    # the unloaded modes: x = H Q0 z with z the unit vectors (B0 = Q0 diag(d) Q0^T, descending
+    # d: ascending lam), refined on the pencil (K_hat, M0)
+    _, Q0 = numpy.linalg.eigh(B0)
     zero = numpy.zeros(1)
-    lam0, V0, _ = _refine(u, HQ, numpy.eye(2 * n)[None, :, ::-1], zero, 2 * n, max_passes=4)
+    lam0, V0, _ = _refine(u, H @ Q0, numpy.eye(2 * n)[None, :, ::-1], zero, 2 * n, max_passes=4)
     return dataclasses.replace(u, secular=fem_secular.secular_data(lam0[0], V0[0], tip_dof))
 
 
