@@ -130,9 +130,10 @@ def tip_mass_eigen(data: SecularData, r: numpy.ndarray, n_modes: int
     heavy = r[~small]
     lam_h = numpy.empty((heavy.size, n_modes))
     V_h = numpy.empty((heavy.size, V0.shape[0], n_modes))
-    work = _Work(n_modes, P.size, V0.shape[0], min(heavy.size, _BLOCK))
-    for start in range(0, heavy.size, _BLOCK):      # blocks that stay in cache, buffers reused
-        block = slice(start, start + _BLOCK)
+    size = max(1, _BLOCK_ENTRIES // (n_modes * max(P.size, V0.shape[0])))
+    work = _Work(n_modes, P.size, V0.shape[0], min(heavy.size, size))
+    for start in range(0, heavy.size, size):        # blocks that stay in cache, buffers reused
+        block = slice(start, start + size)
         with numpy.errstate(over="ignore", divide="ignore", invalid="ignore"):
             lam_b, V_b = _solve(data, heavy[block], n_modes, work)   # (r > ~1e300: inf, NaN)
         lam_h[block] = lam_b.T
@@ -149,8 +150,8 @@ def tip_mass_eigen(data: SecularData, r: numpy.ndarray, n_modes: int
     return lam, V
 
 
-#: Members per block of the iteration: its (modes, poles, members) arrays stay near 1 MB.
-_BLOCK = 1024
+#: Entries of a block's (modes, poles, members) arrays: ~1.2 MB each (1024 members of 12 DOFs).
+_BLOCK_ENTRIES = 1024 * 144
 
 
 class _Work:
