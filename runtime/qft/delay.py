@@ -11,7 +11,7 @@ per member. It goes through the whole workflow without a rational approximation:
   half-plane poles counted from the eigenvalues of ``R``
   (:func:`~trilayer.runtime.qft.stability.closed_loop_stability`);
 * time simulation with the delay as a delay line on the control samples
-  (:func:`~trilayer.runtime.qft.delay_simulation.simulate_delay_family`) and
+  (:func:`~trilayer.runtime.qft.simulation.simulate_delay_family`) and
   :func:`~trilayer.runtime.qft.checks.check_design`.
 
 Pade approximants (:func:`pade`, :meth:`DelayFamily.pade`) are there for tools that need a

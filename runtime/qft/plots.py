@@ -34,7 +34,7 @@ from matplotlib.ticker import LogLocator
 
 from .checks import FrequencyCheck
 from .horowitz import Bound, BoundSet
-from .time_signals import FamilyTimeResponse
+from .simulation import FamilyTimeResponse
 from .templates import Template, nichols_boundary
 
 __all__ = ["nichols_axes", "add_nichols_grid", "mark_critical_point", "plot_templates", "plot_bounds",

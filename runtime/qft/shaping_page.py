@@ -7,7 +7,7 @@ handles to drag (gain, real and complex poles and zeros; elements are added and 
 buttons or keys). While dragging, the page recomputes the loop, the bound violation at every
 design frequency and the min/max over the family of the spec'd closed-loop magnitudes
 (``|L/(1+L)|``, ``|1/(1+L)|``, ``|P/(1+L)|``, ``|G/(1+L)|``, ``|F L/(1+L)|``, and the general
-``|(A + B L)/(C + D L)|`` of a :class:`~trilayer.runtime.qft.general_specs.GeneralSpec`). "Export" gives the
+``|(A + B L)/(C + D L)|`` of a :class:`~trilayer.runtime.qft.specs.GeneralSpec`). "Export" gives the
 controller as JSON that :meth:`Controller.from_json <trilayer.runtime.qft.controller.Controller.from_json>`
 loads and as a python-control ``control.zpk`` expression.
 
@@ -59,9 +59,7 @@ from .controller import Controller
 from .elements import (ComplexPole, ComplexZero, Differentiator, Gain, Integrator, LeadLag, Notch, RealPole,
                        RealZero, SecondOrder)
 from .horowitz import Bound, BoundSet
-from .general_specs import GeneralSpec
-from .specs import FORMULA, ClosedLoopSpec
-from .tracking_specs import TrackingSpec
+from .specs import FORMULA, ClosedLoopSpec, GeneralSpec, TrackingSpec
 from .validation import check_omega, complex_array, nominal_response, short_repr
 
 __all__ = ["SHAPING_PX_PER_DECADE", "editable_controller", "bound_curves", "shaping_page_data",
