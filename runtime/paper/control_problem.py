@@ -124,9 +124,9 @@ class ControlProblem:
         1.1 and 0.1.
     step_spec : qft.StepSpec
         overshoot 0.05, settling 0.4 s in the 2 % band, steady-state error 0.02.
-    tracking : qft.tracking_specs.TrackingSpec
+    tracking : qft.specs.TrackingSpec
         tolerance models ``B_U``, ``B_L`` made from ``step_spec``
-        (:func:`trilayer.runtime.qft.tracking_specs.tolerance_models`), over ``tracking_band``: used to
+        (:func:`trilayer.runtime.qft.specs.tolerance_models`), over ``tracking_band``: used to
         design the prefilter and shown in the frequency-response figure.
     output_unit : str
         ``"mm"``.
