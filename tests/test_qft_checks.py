@@ -566,3 +566,40 @@ def test_prefilter_does_not_disturb_the_loop_poles_of_a_stiff_actuator_loop():
     assert np.all(dist.min(axis=0) <= 0.05 * np.maximum(1.0, np.abs(exact)))
     for p in F.poles:
         assert np.min(np.abs(stab.poles[:, 0] - p)) < 1e-9 * abs(p)
+
+
+def test_shifted_modal_sums_replace_direct_solves_and_match_a_dense_solve(monkeypatch):
+    # relative degree 3 (a lag driving lightly damped modes, output the displacement) plus a
+    # feedthrough: far above the poles the plain modal sum cancels, the shifted forms
+    # (Markov parameters split off) are trusted instead of direct solves; every value must equal
+    # a dense per-point solve of (sI - A) x = B (an independent route) to 1e-10 relative
+    rng = np.random.default_rng(11)
+    m, nm = 4, 3
+    n = 1 + 2 * nm
+    A, B, C = np.zeros((n, n, m)), np.zeros((n, 1, m)), np.zeros((1, n, m))
+    A[0, 0], B[0, 0] = -rng.uniform(1.0, 10.0, m), 1.0
+    wn = np.sort(rng.uniform(10.0, 1e4, (m, nm)), axis=1)
+    for j in range(nm):
+        i = 1 + 2 * j
+        A[i, i + 1], A[i + 1, i], A[i + 1, i + 1], A[i + 1, 0] = wn[:, j], -wn[:, j], -0.06 * wn[:, j], wn[:, j]
+        C[0, i] = rng.uniform(0.5, 2.0, m)
+    for D in (np.zeros((1, 1, m)), np.full((1, 1, m), 1e-9)):
+        ev = qft.FamilyEvaluator(sim.as_state_space_family((A, B, C, D)))
+        solved = []
+        original = type(ev)._solve
+        monkeypatch.setattr(type(ev), "_solve", lambda self, r, s: solved.append(r.size) or original(self, r, s))
+        omega = np.logspace(-2, 8, 201)
+        got = ev(omega)
+        assert sum(solved) == 0  # no point needed a direct solve
+        for i in range(m):
+            a, b, c = A[..., i], B[..., i], C[..., i]
+            ref = np.array([(c @ np.linalg.solve(1j * w * np.eye(n) - a, b))[0, 0] for w in omega]) + D[0, 0, i]
+            np.testing.assert_allclose(got[i], ref, rtol=1e-10)
+        # member-specific points too
+        local = np.geomspace(1e3, 1e7, 2 * m).reshape(m, 2)
+        got = ev(local)
+        for i in range(m):
+            a, b, c = A[..., i], B[..., i], C[..., i]
+            ref = [(c @ np.linalg.solve(1j * w * np.eye(n) - a, b))[0, 0] + D[0, 0, i] for w in local[i]]
+            np.testing.assert_allclose(got[i], ref, rtol=1e-10)
+        monkeypatch.undo()

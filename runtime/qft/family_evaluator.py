@@ -25,9 +25,22 @@ class FamilyEvaluator:
     the poles of a plant with relative degree > 1, the sum of ``r_k/s`` terms is ``O(1/s^d)``),
     and for members with ill-conditioned eigenvectors.  Its rounding error is bounded by
     ``eps cond(V) sum_k |r_k/(s - lambda_k)|``; every point where that bound exceeds
-    ``1e-11 |P|`` is recomputed by a direct solve of ``(sI - A) x = B`` (batched over the
-    selected points, block by block: see ``blocks``), so every value is accurate to about
-    1e-11 relative.
+    ``1e-11 |P|`` is first retried in a shifted form, and only where that fails too recomputed
+    by a direct solve of ``(sI - A) x = B`` (batched over the selected points, block by block:
+    see ``blocks``), so every value is accurate to about 1e-11 relative.
+
+    The shifted form of order ``d`` (``1 <= d <= MAX_SHIFT``) splits off the first ``d`` Markov
+    parameters ``M_j = C A^j B``, computed directly from the matrices:
+
+    ``P(s) = D + sum_{j<d} M_j / s^(j+1) + s^-d sum_k r_k lambda_k^d / (s - lambda_k)``
+
+    (exact: ``sum_k r_k lambda_k^j = M_j``).  Its last sum is the modal sum of
+    ``(A, A^d B, C)``, so it has the same kind of rounding bound,
+    ``eps cond(V) sum_k |r_k lambda_k^d / (s - lambda_k)| / |s|^d``, plus the rounding of the
+    products ``M_j`` (``(j + 1) n eps (|C| |A|^j |B|) / |s|^(j+1)``).  Well above the poles
+    (where the plain sum cancels to ``O(1/s^rd)``, ``rd`` the relative degree) the terms of the
+    shifted sum fall off as ``(lambda/s)^d``: for the actuator the order 2 form is trusted at
+    every point the plain sum is not, so no point needs a direct solve.
 
     Parameters
     ----------
@@ -38,6 +51,8 @@ class FamilyEvaluator:
     """
 
     _RTOL = 1e-11
+    #: Highest order of the shifted modal sums tried before a direct solve.
+    MAX_SHIFT = 4
     _CHUNK = 2_000_000  # complex elements per temporary array
 
     def __init__(self, family: StateSpaceFamily, output: int = 0) -> None:
@@ -48,6 +63,7 @@ class FamilyEvaluator:
         self.lam = np.zeros((m, n), complex)
         self.res = np.zeros((m, n), complex)
         self.cond = np.full(m, np.inf)
+        self.markov = self.markov_abs = np.zeros((m, 0))
         if n == 0:
             return
         lam, vec = np.linalg.eig(a)
@@ -59,6 +75,7 @@ class FamilyEvaluator:
             wb = np.linalg.solve(vec[good], self.b[good].astype(complex)[..., None])[..., 0]
             cv = np.einsum("mn,mnk->mk", self.c[good], vec[good])
             self.res[good] = cv * wb
+        self.markov, self.markov_abs = _markov(self.a, self.b, self.c, self.MAX_SHIFT)
 
     def __call__(self, omega: np.ndarray) -> np.ndarray:
         """Responses at ``j omega``.
@@ -95,9 +112,42 @@ class FamilyEvaluator:
             per = max(1, self._CHUNK // (4 * n))  # x (per, n) and the small per-block gathers
             for start in range(0, rows.size, per):  # the selected points, batched
                 r, k = rows[start:start + per], cols[start:start + per]
-                x = self._solve(r, s[r, k])
-                out[r, k] = np.einsum("pn,pn->p", self.c[r], x) + self.d[r]
+                value, trusted = self._shifted(r, s[r, k], res[r], lam[r])
+                out[r, k] = value
+                r, k = r[~trusted], k[~trusted]
+                if r.size:
+                    x = self._solve(r, s[r, k])
+                    out[r, k] = np.einsum("pn,pn->p", self.c[r], x) + self.d[r]
         return out
+
+    def _shifted(self, r: np.ndarray, s: np.ndarray, res: np.ndarray, lam: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """The shifted modal sums of orders ``1..MAX_SHIFT`` at points ``p`` (members ``r``,
+        points ``s``, the members' residues and poles ``(p, n)``): per point the value of the
+        lowest order whose rounding bound is below ``_RTOL |P|``, and whether one was."""
+        eps = np.finfo(float).eps
+        value = np.zeros(s.shape, complex)
+        trusted = np.zeros(s.shape, bool)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            terms = res / (s[:, None] - lam)
+            ratio = lam / s[:, None]
+            poly = self.d[r].astype(complex)
+            poly_err = np.zeros(s.shape)
+            inv = np.ones(s.shape, complex)
+            n = self.a.shape[1]
+            for order in range(1, self.markov.shape[1] + 1):
+                inv = inv / s
+                poly = poly + self.markov[r, order - 1] * inv
+                poly_err = poly_err + order * n * eps * self.markov_abs[r, order - 1] * np.abs(inv)
+                terms = terms * ratio
+                val = poly + terms.sum(axis=1)
+                err = eps * self.cond[r] * np.abs(terms).sum(axis=1) + poly_err
+                new = ~trusted & (err <= self._RTOL * np.abs(val))
+                value[new] = val[new]
+                trusted |= new
+                if trusted.all():
+                    break
+        return value, trusted
 
     @property
     def blocks(self) -> list[np.ndarray]:
@@ -159,6 +209,19 @@ class FamilyEvaluator:
                 except np.linalg.LinAlgError:  # s is a pole: report inf, callers raise on it
                     x[:, blk] = np.inf
         return x
+
+
+def _markov(a: np.ndarray, b: np.ndarray, c: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Markov parameters ``C A^j B`` and their rounding scales ``|C| |A|^j |B|``, ``j < count``,
+    of ``a (m, n, n)``, ``b (m, n)``, ``c (m, n)``: each ``(m, count)``."""
+    vec, vec_abs, absa = b.astype(float), np.abs(b).astype(float), np.abs(a)
+    markov, scale = [], []
+    for _ in range(count):
+        markov.append(np.einsum("mn,mn->m", c, vec))
+        scale.append(np.einsum("mn,mn->m", np.abs(c), vec_abs))
+        vec = np.einsum("mij,mj->mi", a, vec)
+        vec_abs = np.einsum("mij,mj->mi", absa, vec_abs)
+    return np.stack(markov, axis=1), np.stack(scale, axis=1)
 
 
 def _triangular_blocks(a: np.ndarray) -> list[np.ndarray]:
