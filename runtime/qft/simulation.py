@@ -59,7 +59,7 @@ __all__ = ["simulate_family"]
 
 def simulate_family(system: ClosedLoopFamily, t: np.ndarray, reference: Signal = None,
                     input_disturbance: Signal = None, output_disturbance: Signal = None,
-                    sensor_noise: Signal = None, hold: str = "foh", block: int = 256) -> FamilyTimeResponse:
+                    sensor_noise: Signal = None, hold: str = "foh", block: int = 16) -> FamilyTimeResponse:
     """Simulate every member of a closed-loop family from rest, all members at once.
 
     Parameters
@@ -75,8 +75,9 @@ def simulate_family(system: ClosedLoopFamily, t: np.ndarray, reference: Signal =
         Inter-sample assumption: ``"foh"`` (linear interpolation, as ``control.forced_response``)
         or ``"zoh"`` (piecewise constant).  The result is exact under the chosen assumption.
     block : int
-        Number of time steps whose input terms are formed in one array operation (memory
-        ``m * N * block`` floats); does not change the result.
+        Time steps per block of the blocked recursion (the state is carried from block to block
+        by ``phi^block``; the outputs inside a block are batched matrix products): changes the
+        result only by rounding.
 
     Returns
     -------
@@ -112,51 +113,85 @@ def simulate_family(system: ClosedLoopFamily, t: np.ndarray, reference: Signal =
                               inputs=w, hold=hold)
 
 
-#: Floats of one member chunk's step matrix: chunks this small stay in the CPU cache for all
-#: time steps (measured on the 2-core machine: 0.57 us per member and step in chunks of 64
-#: members of 43 states, 0.94 us with all 628 members at once, which streams 8 MB per step).
-_CHUNK_FLOATS = 2**17
+#: Members propagated together: their block matrices (``(K q) x N`` and ``N x N``) stay in the
+#: CPU cache while the recursion runs over the blocks.
+_MEMBER_CHUNK = 64
+
+
+def _powers(phi: np.ndarray, first: np.ndarray, count: int, left: bool) -> np.ndarray:
+    """``first phi^r`` (``left``) or ``phi^r first`` for ``r = 0 .. count-1``, stacked on axis 1."""
+    out = [first]
+    for _ in range(count - 1):
+        out.append(out[-1] @ phi if left else phi @ out[-1])
+    return np.stack(out, axis=1)
+
+
+def _matrix_power(a: np.ndarray, power: int) -> np.ndarray:
+    """``a^power`` of a stack ``(m, n, n)`` by repeated squaring, ``power >= 1``."""
+    result, base = None, a
+    while power:
+        if power & 1:
+            result = base if result is None else result @ base
+        power >>= 1
+        if power:
+            base = base @ base
+    return result
 
 
 def _propagate(z: np.ndarray, c: np.ndarray, phi: np.ndarray, g0: np.ndarray, g1: np.ndarray | None,
                w: np.ndarray, block: int) -> None:
     """Add ``C x`` of the recursion ``x[j+1] = phi x[j] + g0 w[j] (+ g1 w[j+1])``, ``x[0] = 0``,
-    to the outputs ``z`` (q, m, n_t), in place.
+    to the outputs ``z`` (q, m, n_t), in place: a blocked recursion of ``K = block`` steps.
 
-    One matrix-vector product per step does the whole update: each member's step matrix is
-    ``[phi | g0 | g1]`` and its vector ``[x[j]; w[j]; w[j+1]]``, the inputs written into the
-    vectors of a whole block of steps beforehand; members go in chunks that stay in cache, time
-    steps in blocks whose outputs are one batched matrix product.
+    Within a block starting at ``x[j]`` the outputs are
+    ``y[j+i] = C phi^i x[j] + sum_l (C phi^(i-1-l) g0 w[j+l] + C phi^(i-1-l) g1 w[j+l+1])``,
+    ``i = 1..K``, and the next block starts at ``x[j+K] = phi^K x[j] + R [w[j] .. w[j+K]]``.
+    Only the ``n_t / K`` block-start states are computed one after the other (one
+    ``phi^K`` product each); the outputs of all blocks are then two batched matrix products,
+    ``[C phi; ..; C phi^K] [x[0], x[K], ..]`` and a block-Toeplitz matrix of the Markov
+    parameters ``C phi^r g`` times the (shared) input windows.  For ``K`` of about 16 this is
+    3-4 times fewer operations than one step at a time.
 
-    The outputs are ``C x[j+1] = (C [phi | g0 | g1]) [x[j]; w[j]; w[j+1]]``, not ``C`` applied
-    to the new state: with a controller of huge high-frequency gain the control row of ``C``
-    holds entries of ~1e13 (the paper's Eq. (40)) whose terms cancel to a control voltage near
-    1, so ``C x`` is rounded at ``eps |C| |x|`` (~4e-6 V: the voltages fell on a ``2^-18``
-    grid and jittered by 1e-5 from step to step). ``C phi`` has moderate entries (the fast
-    controller modes are damped out within a step: 2e2 instead of 1.3e13 in the test), so the
-    control output is as accurate as the plant output.
+    ``C`` is never applied to a state: the rows are ``(C phi) phi^(i-1)`` and ``C g0``,
+    ``C g1``.  With a controller of huge high-frequency gain the control row of ``C`` holds
+    entries of ~1e13 (the paper's Eq. (40)) whose terms cancel to a control voltage near 1, so
+    ``C x`` is rounded at ``eps |C| |x|`` (~4e-6 V); ``C phi`` has moderate entries (the fast
+    controller modes are damped out within a step), so the control output is as accurate as the
+    plant output.
     """
     m, nx = phi.shape[:2]
-    steps = [phi, g0] + ([] if g1 is None else [g1])
-    width = nx + sum(g.shape[2] for g in steps[1:])
-    chunk = max(1, _CHUNK_FLOATS // (nx * width))
-    nt = w.shape[1]
-    for lo in range(0, m, chunk):
-        rows = slice(lo, min(lo + chunk, m))
-        step = np.concatenate([g[rows] for g in steps], axis=2)  # (mc, nx, width)
-        out = np.ascontiguousarray(np.swapaxes(c[rows] @ step, 1, 2))  # (mc, width, q)
-        x = np.zeros((step.shape[0], nx, 1))
-        for start in range(0, nt - 1, block):
-            stop = min(start + block, nt - 1)  # steps start -> start+1, ..., stop-1 -> stop
-            v = np.empty((stop - start + 1, step.shape[0], width, 1))
-            v[0, :, :nx] = x
-            col = nx
-            for shift, g in zip((0, 1), steps[1:]):  # w[j] beside x[j], then w[j+1] (foh)
-                k = g.shape[2]
-                v[:stop - start, :, col:col + k, 0] = w[:, start + shift:stop + shift].T[:, None, :]
-                col += k
-            for j in range(stop - start):
-                np.matmul(step, v[j], out=v[j + 1, :, :nx])
-            x = v[-1, :, :nx].copy()
-            vectors = np.swapaxes(v[:-1, :, :, 0], 0, 1)       # (mc, steps, width), a view
-            z[:, rows, start + 1:stop + 1] += np.moveaxis(np.matmul(vectors, out), 2, 0)
+    k, nt = w.shape
+    K = int(block)
+    n_blocks = -(-(nt - 1) // K)
+    wp = np.zeros((k, n_blocks * K + 1))
+    wp[:, :nt] = w
+    # windows[b] = [w[bK], .., w[bK+K]] flattened sample-major: (k (K+1), n_blocks)
+    idx = np.arange(n_blocks)[None, :] * K + np.arange(K + 1)[:, None]
+    windows = np.moveaxis(wp[:, idx], 0, 1).reshape((K + 1) * k, n_blocks)
+    for lo in range(0, m, _MEMBER_CHUNK):
+        rows = slice(lo, min(lo + _MEMBER_CHUNK, m))
+        p, cc = phi[rows], c[rows]
+        q = cc.shape[1]
+        obs = _powers(p, cc @ p, K, left=True)                     # C phi^i, i=1..K: (mc, K, q, nx)
+        gs = [g0[rows]] + ([] if g1 is None else [g1[rows]])
+        toeplitz = np.zeros((p.shape[0], K, q, K + 1, k))
+        reach = np.zeros((p.shape[0], nx, K + 1, k))
+        for shift, g in enumerate(gs):                                 # shift 0: g0 w[l], 1: g1 w[l+1]
+            markov = np.concatenate([(cc @ g)[:, None], np.einsum("mrqn,mnk->mrqk", obs[:, :K - 1], g)],
+                                    axis=1)                            # C phi^r g, r=0..K-1
+            for i in range(1, K + 1):                                  # output y[j+i]
+                for l in range(i):                                     # input sample l + shift
+                    toeplitz[:, i - 1, :, l + shift] += markov[:, i - 1 - l]
+            forward = _powers(p, g, K, left=False)                     # phi^r g, r=0..K-1
+            reach[:, :, shift:K + shift] += np.moveaxis(forward[:, ::-1], 1, 2)
+        phik = _matrix_power(p, K)
+        forced_state = reach.reshape(p.shape[0], nx, (K + 1) * k) @ windows  # (mc, nx, n_blocks)
+        starts = np.empty((p.shape[0], nx, n_blocks))
+        x = np.zeros((p.shape[0], nx, 1))
+        for b in range(n_blocks):
+            starts[:, :, b] = x[:, :, 0]
+            x = phik @ x + forced_state[:, :, b:b + 1]
+        y = obs.reshape(p.shape[0], K * q, nx) @ starts + toeplitz.reshape(p.shape[0], K * q, (K + 1) * k) @ windows
+        y = np.moveaxis(y.reshape(p.shape[0], K, q, n_blocks), 2, 0)   # (q, mc, K, n_blocks)
+        y = np.swapaxes(y, 2, 3).reshape(q, p.shape[0], n_blocks * K)   # time 1 .. n_blocks K
+        z[:, rows, 1:] += y[:, :, :nt - 1]
