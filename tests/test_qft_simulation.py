@@ -373,3 +373,50 @@ def test_blocked_recursion_matches_forced_response_for_any_block_length(hold):
                 got = getattr(res, key)[i]
                 amplitude = np.max(np.abs(ref[row]))
                 assert np.max(np.abs(got - ref[row])) <= 1e-9 * amplitude, (block, i, key)
+
+
+def test_double_step_matches_discretise_and_a_40_digit_exponential():
+    """The exact discretisation on 2 dt and 4 dt by doubling the one on dt, against the direct
+    discretisation (both holds) and, for the stiff Eq. (40) loops, against the 40-digit
+    exponential of the augmented matrix: the doubled step is as accurate as a new exponential."""
+    from trilayer.runtime.qft import discretisation as dz
+    g = control.tf([float(x) for x in EQ40_NUM], [float(x) for x in EQ40_DEN])
+    wn = np.array([5.0, 150.0]) * 2 * np.pi
+    cl = sim.closed_loop_family([control.tf([1e-3 * w * w], [1.0, 0.02 * w, w * w]) for w in wn], g)
+    a, b = np.moveaxis(cl.a, -1, 0), np.moveaxis(cl.b, -1, 0)[:, :, :2]
+    nx, k = b.shape[1:]
+    for hold in ("foh", "zoh"):
+        base = dz.discretise(a, b, 1e-3, hold)
+        for doublings, dt in ((1, 2e-3), (2, 4e-3)):
+            direct = dz.discretise(a, b, dt, hold)
+            doubled = dz.double_step(*base, hold, doublings)
+            for x, y in zip(doubled, direct):
+                assert np.abs(x - y).max() <= 1e-10 * max(np.abs(y).max(), 1e-300)
+            if hold == "zoh":
+                continue
+            for i in range(a.shape[0]):
+                blk = np.zeros((nx + 2 * k,) * 2)
+                blk[:nx, :nx], blk[:nx, nx:nx + k], blk[nx:nx + k, nx + k:] = a[i] * dt, b[i] * dt, np.eye(k)
+                mp.mp.dps = 40
+                try:
+                    e = np.array(mp.expm(mp.matrix(blk.tolist()), method="taylor").tolist(), dtype=float)
+                finally:
+                    mp.mp.dps = 15
+                exact = (e[:nx, :nx], e[:nx, nx:nx + k] - e[:nx, nx + k:], e[:nx, nx + k:])
+
+                def error(got):
+                    return max(np.linalg.norm(x[i] - y) / np.linalg.norm(y) for x, y in zip(got, exact))
+                assert error(doubled) <= 1.5 * error(direct) + 1e-13
+                assert error(doubled) < 1e-8
+    # a closed-loop family derives 4 dt from its cached dt: the same responses as a fresh exponential
+    t1, t4 = np.linspace(0.0, 0.1, 101), np.linspace(0.0, 0.4, 101)
+    plants = example1_plants()
+    fresh = sim.closed_loop_family(plants, CONTROLLER, PREFILTER)
+    reused = sim.closed_loop_family(plants, CONTROLLER, PREFILTER)
+    sim.simulate_family(reused, t1, reference=1.0)
+    np.testing.assert_allclose(sim.simulate_family(reused, t4, reference=1.0).output,
+                               sim.simulate_family(fresh, t4, reference=1.0).output, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="doublings"):
+        dz.double_step(*base, "foh", -1)
+    with pytest.raises(ValueError, match="hold"):
+        dz.double_step(*base, "linear", 1)

@@ -14,7 +14,7 @@ import numpy as np
 
 from .validation import check_real, complex_array, real_array
 
-__all__ = ["expm_batched", "discretise"]
+__all__ = ["expm_batched", "discretise", "double_step"]
 
 
 # Pade(13) coefficients and the norm bound theta_13 of Higham (2005), "The scaling and squaring
@@ -194,3 +194,54 @@ def discretise(a: np.ndarray, b: np.ndarray, dt: float, hold: str = "foh") -> tu
     e = expm_batched(blk)
     gamma1 = e[:, :nx, nx + k:]
     return e[:, :nx, :nx], e[:, :nx, nx:nx + k] - gamma1, gamma1
+
+
+def double_step(phi: np.ndarray, gamma0: np.ndarray, gamma1: np.ndarray, hold: str = "foh",
+                doublings: int = 1) -> tuple[np.ndarray, ...]:
+    """The exact discretisation on the step ``2^doublings dt`` from the one on ``dt``.
+
+    Two steps of ``dt`` with a linear input over ``[0, 2 dt]`` (its midpoint sample
+    ``w_m = (w_0 + w_2) / 2``) are one step of ``2 dt``:
+    ``x_2 = phi^2 x_0 + (phi g0 + h) w_0 + (g1 + h) w_2`` with ``h = (phi g1 + g0) / 2``
+    (``"foh"``); ``x_2 = phi^2 x_0 + (phi g0 + g0) w_0`` for a constant input (``"zoh"``).
+    This is what scaling and squaring does inside :func:`expm_batched` (the exponential on
+    ``2 dt`` is the square of the one on ``dt``), so one matrix exponential serves every step
+    ``dt, 2 dt, 4 dt, ...`` for about the cost of one matrix product per doubling instead of a
+    whole exponential each.
+
+    Parameters
+    ----------
+    phi, gamma0, gamma1 : numpy.ndarray
+        :func:`discretise` on ``dt``: ``(m, N, N)``, ``(m, N, k)``, ``(m, N, k)``.
+    hold : {"foh", "zoh"}
+        The hold ``gamma0, gamma1`` were computed for.
+    doublings : int
+        Number of doublings (>= 0).
+
+    Returns
+    -------
+    phi, gamma0, gamma1 : numpy.ndarray
+        :func:`discretise` on ``2^doublings dt`` up to rounding.
+
+    Raises
+    ------
+    ValueError
+        On a bad ``hold`` or ``doublings``, or mismatched shapes.
+    """
+    if hold not in ("foh", "zoh"):
+        raise ValueError(f"hold: expected 'foh' or 'zoh', got {hold!r}")
+    if not (isinstance(doublings, (int, np.integer)) and doublings >= 0):
+        raise ValueError(f"doublings: expected an integer >= 0, got {doublings!r}")
+    phi, g0, g1 = (real_array(n, x) for n, x in (("phi", phi), ("gamma0", gamma0), ("gamma1", gamma1)))
+    if not (phi.ndim == 3 and phi.shape[1] == phi.shape[2] and g0.shape == g1.shape
+            and g0.shape[:2] == phi.shape[:2]):
+        raise ValueError(f"phi, gamma0, gamma1: expected shapes (m, N, N), (m, N, k), (m, N, k), got "
+                         f"{phi.shape}, {g0.shape}, {g1.shape}")
+    for _ in range(int(doublings)):
+        if hold == "foh":
+            h = 0.5 * (phi @ g1 + g0)
+            g0, g1 = phi @ g0 + h, g1 + h
+        else:
+            g0 = phi @ g0 + g0
+        phi = phi @ phi
+    return phi, g0, g1

@@ -32,7 +32,7 @@ from typing import Any
 import control
 import numpy as np
 
-from .discretisation import discretise
+from .discretisation import discretise, double_step
 from .family_evaluator import FamilyEvaluator  # noqa: F401 (re-export)
 from .plant_families import StateSpaceFamily, as_state_space_family, family_frequency_response  # noqa: F401
 from .realisation import well_scaled_realisation
@@ -85,7 +85,10 @@ class ClosedLoopFamily:
 
         Returns ``phi (m, N, N)``, ``gamma0 (m, N, 4)``, ``gamma1 (m, N, 4)`` of
         :func:`discretise`; repeated simulations on the same step (step reference, the
-        disturbances, ...) reuse one batched matrix exponential.
+        disturbances, ...) reuse one batched matrix exponential, and a step ``2^k`` times the
+        cached one (``k <= 4``, equal to 1e-12 relative) is derived from it by
+        :func:`~trilayer.runtime.qft.discretisation.double_step` (``k`` squarings: what the
+        exponential's own scaling and squaring would do, at a few per cent of its cost).
 
         Parameters
         ----------
@@ -101,8 +104,13 @@ class ClosedLoopFamily:
         key = (float(dt), hold)
         if key not in self._discretised:
             a, b = np.moveaxis(self.a, -1, 0), np.moveaxis(self.b, -1, 0)
+            doublings = _doublings(self._discretised, key)
+            if doublings:  # dt = 2^k times the cached step: squarings, not a new exponential
+                value = double_step(*next(iter(self._discretised.values())), hold, doublings)
+            else:
+                value = discretise(a, b, dt, hold)
             self._discretised.clear()  # keep one grid: the arrays are m * N * N each
-            self._discretised[key] = discretise(a, b, dt, hold)
+            self._discretised[key] = value
         return self._discretised[key]
 
     @property
@@ -146,6 +154,17 @@ class ClosedLoopFamily:
         control.StateSpace
         """
         return control.ss(self.a[..., index], self.b[..., index], self.c[..., index], self.d[..., index])
+
+
+def _doublings(cache: dict, key: tuple[float, str]) -> int:
+    """``k`` if the one cached step is ``key``'s step over ``2^k`` (``1 <= k <= 4``, to 1e-12
+    relative: grids from ``linspace`` are) with the same hold, else 0."""
+    if len(cache) != 1:
+        return 0
+    (dt0, hold0), = cache
+    ratio = key[0] / dt0
+    k = int(round(np.log2(ratio))) if ratio > 1.5 else 0
+    return k if hold0 == key[1] and 1 <= k <= 4 and abs(ratio / 2.0 ** k - 1.0) <= 1e-12 else 0
 
 
 def closed_loop_family(plant: object, controller: object,
