@@ -53,7 +53,8 @@ class FamilyEvaluator:
     _RTOL = 1e-11
     #: Highest order of the shifted modal sums tried before a direct solve.
     MAX_SHIFT = 4
-    _CHUNK = 2_000_000  # complex elements per temporary array
+    _CHUNK = 2_000_000  # complex elements per temporary array of the point-wise paths
+    _SUM_CHUNK = 1 << 17  # complex elements per temporary of the modal sums: they stay in cache
 
     def __init__(self, family: StateSpaceFamily, output: int = 0) -> None:
         a, b, c, d = family.batch_first()
@@ -97,7 +98,7 @@ class FamilyEvaluator:
         bound = np.empty(s.shape)
         seen = np.any(self.res != 0, axis=0)  # modes with a zero residue in every member add 0
         res, lam = self.res[:, seen], self.lam[:, seen]
-        step = max(1, self._CHUNK // max(1, m * n))
+        step = max(1, self._SUM_CHUNK // max(1, m * n))
         for start in range(0, s.shape[1], step):  # chunks of frequencies, all members at once
             sk = s[:, start:start + step]
             with np.errstate(divide="ignore", invalid="ignore"):
