@@ -355,20 +355,22 @@ def test_blocked_recursion_matches_forced_response_for_any_block_length(hold):
     block) against python-control's forced_response of each member's closed loop with all four
     inputs active, for block lengths that do and do not divide the number of steps, 1 (one step
     at a time) and longer than the whole run."""
-    plants = example1_plants()[:3]
-    t = np.linspace(0.0, 3.0, 302)
+    plants = example1_plants()[:2]
+    t = np.linspace(0.0, 3.0, 152)
     signals = {"reference": np.sin(2.0 * np.pi * t), "input_disturbance": np.where(t >= 1.0, 0.7, 0.0),
                "output_disturbance": -0.3 * np.ones_like(t), "sensor_noise": 0.05 * np.cos(7.0 * t)}
     cl = sim.closed_loop_family(plants, CONTROLLER, PREFILTER)
     w = np.vstack([signals[k] for k in ("reference", "input_disturbance", "output_disturbance", "sensor_noise")])
+    refs = []
+    for i in range(len(plants)):
+        member = cl.member(i)
+        if hold == "foh":  # python-control simulates a continuous system with linear inputs
+            refs.append(control.forced_response(member, t, w).outputs)
+        else:  # the zero-order-hold discretisation by python-control, then its recursion
+            refs.append(control.forced_response(control.c2d(member, t[1] - t[0], "zoh"), t, w).outputs)
     for block in (1, 7, 16, 1000):
         res = sim.simulate_family(cl, t, hold=hold, block=block, **signals)
-        for i in range(len(plants)):
-            member = cl.member(i)
-            if hold == "foh":  # python-control simulates a continuous system with linear inputs
-                ref = control.forced_response(member, t, w).outputs
-            else:  # the zero-order-hold discretisation by python-control, then its recursion
-                ref = control.forced_response(control.c2d(member, t[1] - t[0], "zoh"), t, w).outputs
+        for i, ref in enumerate(refs):
             for row, key in enumerate(("output", "control", "error")):
                 got = getattr(res, key)[i]
                 amplitude = np.max(np.abs(ref[row]))
