@@ -1,8 +1,10 @@
 """Batched time simulation of the closed loops of a plant family.
 
 The closed loop of every member (:func:`~trilayer.runtime.qft.families.closed_loop_family`) is
-discretised exactly by one batched matrix exponential (:mod:`.discretisation`) and propagated
-for all members together (a loop over time steps, none over members).  Time signals are
+discretised exactly by one batched matrix exponential (:mod:`.discretisation`; steps ``2^k``
+times a cached one by doubling it) and propagated for all members together by a blocked
+recursion (a loop over blocks of time steps, none over members; see :func:`_propagate`).
+Time signals are
 ``(m, n_t)``, time last.  Step metrics are in :mod:`.time_metrics`, delay families are
 simulated by :mod:`.delay_simulation`.
 
@@ -34,7 +36,7 @@ polynomial products avoids it (3e-9 there), which is no route for high-order pla
 The printed coefficients of Eq. (40) have three significant digits, so the floor is far below
 the model's own uncertainty.  The *outputs* are not formed as ``C x`` of the new state (the
 control row of ``C`` would cancel ~1e10 terms at every sample and round the voltage to a
-``2^-18`` grid) but from the step vector, ``C [phi | g0 | g1]``, in which the fast controller
+``2^-18`` grid) but from ``C phi``, ``C gamma0``, ``C gamma1``, in which the fast controller
 modes have decayed: the control voltage is then as accurate as the plant output (7e-6 of the
 amplitude against the exact response in the test, where ``C x`` gave 2.8e-5 with sample-to-sample
 jumps of 6e-5).
