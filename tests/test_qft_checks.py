@@ -603,3 +603,11 @@ def test_shifted_modal_sums_replace_direct_solves_and_match_a_dense_solve(monkey
             ref = [(c @ np.linalg.solve(1j * w * np.eye(n) - a, b))[0, 0] + D[0, 0, i] for w in local[i]]
             np.testing.assert_allclose(got[i], ref, rtol=1e-10)
         monkeypatch.undo()
+    # without shifted forms the same points go to the direct solves, with the same values
+    monkeypatch.setattr(qft.FamilyEvaluator, "MAX_SHIFT", 0)
+    plain = qft.FamilyEvaluator(sim.as_state_space_family((A, B, C, D)))
+    solved = []
+    original = type(plain)._solve
+    monkeypatch.setattr(type(plain), "_solve", lambda self, r, s: solved.append(r.size) or original(self, r, s))
+    np.testing.assert_allclose(plain(omega), ev(omega), rtol=1e-10)
+    assert sum(solved) > 0

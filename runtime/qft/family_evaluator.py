@@ -53,8 +53,7 @@ class FamilyEvaluator:
     _RTOL = 1e-11
     #: Highest order of the shifted modal sums tried before a direct solve.
     MAX_SHIFT = 4
-    _CHUNK = 2_000_000  # complex elements per temporary array of the point-wise paths
-    _SUM_CHUNK = 1 << 17  # complex elements per temporary of the modal sums: they stay in cache
+    _SUM_CHUNK = 1 << 17  # complex elements per temporary (modal sums, point batches): in cache
 
     def __init__(self, family: StateSpaceFamily, output: int = 0) -> None:
         a, b, c, d = family.batch_first()
@@ -110,7 +109,7 @@ class FamilyEvaluator:
             suspect = ~(eps * self.cond[:, None] * bound <= self._RTOL * np.abs(out))
         if n and np.any(suspect):
             rows, cols = np.nonzero(suspect)
-            per = max(1, self._CHUNK // (4 * n))  # x (per, n) and the small per-block gathers
+            per = max(1, self._SUM_CHUNK // n)  # (per, n) temporaries: they stay in cache
             for start in range(0, rows.size, per):  # the selected points, batched
                 r, k = rows[start:start + per], cols[start:start + per]
                 value, trusted = self._shifted(r, s[r, k], res[r], lam[r])
@@ -127,27 +126,32 @@ class FamilyEvaluator:
         points ``s``, the members' residues and poles ``(p, n)``): per point the value of the
         lowest order whose rounding bound is below ``_RTOL |P|``, and whether one was."""
         eps = np.finfo(float).eps
+        n = self.a.shape[1]
         value = np.zeros(s.shape, complex)
         trusted = np.zeros(s.shape, bool)
+        left = np.arange(s.size)  # points not trusted yet
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             terms = res / (s[:, None] - lam)
             ratio = lam / s[:, None]
             poly = self.d[r].astype(complex)
             poly_err = np.zeros(s.shape)
-            inv = np.ones(s.shape, complex)
-            n = self.a.shape[1]
+            inv = 1.0 / s
+            power = np.ones(s.shape, complex)
             for order in range(1, self.markov.shape[1] + 1):
-                inv = inv / s
-                poly = poly + self.markov[r, order - 1] * inv
-                poly_err = poly_err + order * n * eps * self.markov_abs[r, order - 1] * np.abs(inv)
+                power = power * inv
+                poly = poly + self.markov[r, order - 1] * power
+                poly_err = poly_err + order * n * eps * self.markov_abs[r, order - 1] * np.abs(power)
                 terms = terms * ratio
                 val = poly + terms.sum(axis=1)
                 err = eps * self.cond[r] * np.abs(terms).sum(axis=1) + poly_err
-                new = ~trusted & (err <= self._RTOL * np.abs(val))
-                value[new] = val[new]
-                trusted |= new
-                if trusted.all():
+                new = err <= self._RTOL * np.abs(val)
+                value[left[new]] = val[new]
+                trusted[left[new]] = True
+                keep = ~new
+                if not keep.any():
                     break
+                left, r, inv, power, poly, poly_err = (x[keep] for x in (left, r, inv, power, poly, poly_err))
+                terms, ratio = terms[keep], ratio[keep]
         return value, trusted
 
     @property
@@ -216,13 +220,13 @@ def _markov(a: np.ndarray, b: np.ndarray, c: np.ndarray, count: int) -> tuple[np
     """Markov parameters ``C A^j B`` and their rounding scales ``|C| |A|^j |B|``, ``j < count``,
     of ``a (m, n, n)``, ``b (m, n)``, ``c (m, n)``: each ``(m, count)``."""
     vec, vec_abs, absa = b.astype(float), np.abs(b).astype(float), np.abs(a)
-    markov, scale = [], []
+    markov, scale = [np.zeros((a.shape[0], 0))], [np.zeros((a.shape[0], 0))]
     for _ in range(count):
-        markov.append(np.einsum("mn,mn->m", c, vec))
-        scale.append(np.einsum("mn,mn->m", np.abs(c), vec_abs))
+        markov.append(np.einsum("mn,mn->m", c, vec)[:, None])
+        scale.append(np.einsum("mn,mn->m", np.abs(c), vec_abs)[:, None])
         vec = np.einsum("mij,mj->mi", a, vec)
         vec_abs = np.einsum("mij,mj->mi", absa, vec_abs)
-    return np.stack(markov, axis=1), np.stack(scale, axis=1)
+    return np.concatenate(markov, axis=1), np.concatenate(scale, axis=1)
 
 
 def _triangular_blocks(a: np.ndarray) -> list[np.ndarray]:
