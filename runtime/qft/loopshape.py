@@ -75,7 +75,7 @@ from .checks import check_frequency_specs
 from .controller import Controller
 from .elements import ComplexPole, ComplexZero, Element, Gain, Integrator, Notch, RealPole, RealZero, SecondOrder
 from .realisation import series, state_space_arrays, unity_feedback_matrix, well_scaled_realisation
-from .merit import (LoopMerit, ParametricController, nyquist_grid, origin_poles_of, rhp_poles_of, sqp_refine,
+from .merit import (LoopMerit, ParametricController, damping_floor, nyquist_grid, origin_poles_of, rhp_poles_of, sqp_refine,
                     winding_count)
 from .stability import closed_loop_stability
 from .validation import check_real, complex_array, nominal_response, real_array, zeros_poles_gain
@@ -543,11 +543,13 @@ class _Problem:
             poles = zeros = None
             self.p_rhp, self.p_origin = int(p_rhp), int(p_origin)
         self.w_nyq = nyquist_grid(table.omega, poles, zeros)
+        self.zeta_min = damping_floor(poles)
         self.p0_nyq = nominal_response(plant, self.w_nyq)
 
     def merit_for(self, ctrl: Controller, fixed: Sequence[int]) -> LoopMerit:
         """The vectorised merit of the free parameters of ``ctrl``."""
-        param = ParametricController(ctrl, fixed, (float(self.table.omega.min()), float(self.omega_last)))
+        param = ParametricController(ctrl, fixed, (float(self.table.omega.min()), float(self.omega_last)),
+                                     self.zeta_min)
         w_min = float(self.table.omega.min())
 
         def exact_unstable(x: np.ndarray) -> float:

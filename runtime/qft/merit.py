@@ -30,10 +30,13 @@ import scipy.optimize
 from .controller import Controller
 from .elements import ComplexPole, ComplexZero, Differentiator, Element, Gain, Integrator, Notch, SecondOrder
 
-__all__ = ["ParametricController", "LoopMerit", "ZETA_MIN", "FREQUENCY_SPAN", "winding_count", "sqp_refine"]
+__all__ = ["ParametricController", "LoopMerit", "ZETA_MIN", "FREQUENCY_SPAN", "winding_count", "sqp_refine",
+           "damping_floor"]
 
 #: Smallest damping ratio of a free complex element during refinement (and 1 - it the largest).
 ZETA_MIN = 0.005
+#: Plant poles with less damping than this are "lightly damped" (:func:`damping_floor`).
+LIGHT_DAMPING = 0.3
 #: Free corner frequencies stay within [omega_min / FREQUENCY_SPAN, omega_max * FREQUENCY_SPAN].
 FREQUENCY_SPAN = 100.0
 #: Free log gains stay within this (natural log) of their start.
@@ -68,9 +71,15 @@ class ParametricController:
         Indices of elements kept as they are.
     omega_band : (float, float)
         Lowest and highest design frequency (rad/s): the search box of the corner frequencies.
+    zeta_min : float
+        Smallest damping ratio of a free complex element (default :data:`ZETA_MIN`; see
+        :func:`damping_floor`), in ``[ZETA_MIN, 0.5]``.
     """
 
-    def __init__(self, controller: Controller, fixed: Sequence[int], omega_band: tuple[float, float]):
+    def __init__(self, controller: Controller, fixed: Sequence[int], omega_band: tuple[float, float],
+                 zeta_min: float = ZETA_MIN):
+        if not ZETA_MIN <= zeta_min <= 0.5:
+            raise ValueError(f"zeta_min must lie in [{ZETA_MIN}, 0.5], got {zeta_min!r}")
         self.controller = controller
         fixed_set = set(int(i) for i in fixed)
         self.free = [i for i, e in enumerate(controller.elements) if i not in fixed_set and e.to_params().size]
@@ -79,11 +88,11 @@ class ParametricController:
         kinds = np.concatenate([_kinds(controller.elements[i], n) for i, n in zip(self.free, self.sizes)]
                                + [np.zeros(0, int)])
         lo_w, hi_w = math.log(omega_band[0] / FREQUENCY_SPAN), math.log(omega_band[1] * FREQUENCY_SPAN)
-        q = math.log(ZETA_MIN / (1.0 - ZETA_MIN))
+        q_lo, q_hi = math.log(zeta_min / (1.0 - zeta_min)), -math.log(ZETA_MIN / (1.0 - ZETA_MIN))
         # the gain within GAIN_SPAN (natural log) of its start: the gain scan has already put it
         # near the bounds, and an unbounded gain lets a quasi-Newton step run to 0 or infinity
-        self.lower = np.select([kinds == 1, kinds == 2], [lo_w, q], self.x0 - GAIN_SPAN)
-        self.upper = np.select([kinds == 1, kinds == 2], [hi_w, -q], self.x0 + GAIN_SPAN)
+        self.lower = np.select([kinds == 1, kinds == 2], [lo_w, q_lo], self.x0 - GAIN_SPAN)
+        self.upper = np.select([kinds == 1, kinds == 2], [hi_w, q_hi], self.x0 + GAIN_SPAN)
         # a start outside the box widens the box to include it (the seed is a legal design)
         self.lower = np.minimum(self.lower, self.x0)
         self.upper = np.maximum(self.upper, self.x0)
@@ -151,6 +160,47 @@ class ParametricController:
             els[i] = self.controller.elements[i].from_params(x[pos: pos + n])
             pos += n
         return Controller(tuple(els))
+
+
+def damping_floor(plant_poles: np.ndarray | None) -> float:
+    """Smallest damping ratio the refinement gives a free complex controller element: the
+    lightest damping among the nominal plant's lightly damped poles (``zeta < LIGHT_DAMPING``),
+    at least :data:`ZETA_MIN`; :data:`ZETA_MIN` without such poles (or without poles: a
+    frequency-response plant).
+
+    A controller resonance or anti-resonance narrower than the plant's own modes is a feature
+    the design frequencies do not resolve: the bounds hold at the samples only, and a complex
+    zero pair at damping 0.005 sitting on a mode that moves with the uncertain parameters
+    passes every sampled bound while members between the samples go unstable (found on the
+    actuator, where the optimiser's path, and so whether it ends there, depended on the BLAS
+    thread count). Matching the plant's damping keeps the controller's sharpest feature as
+    wide as the modes it shapes.
+
+    Parameters
+    ----------
+    plant_poles : numpy.ndarray or None
+        Poles of the nominal plant.
+
+    Returns
+    -------
+    float
+        In ``[ZETA_MIN, LIGHT_DAMPING)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> wn, z = 89.0, 0.03
+    >>> p = wn * (-z + 1j * np.sqrt(1 - z * z))
+    >>> round(damping_floor(np.array([p, np.conj(p), -1.0])), 6)
+    0.03
+    """
+    if plant_poles is None:
+        return ZETA_MIN
+    p = np.asarray(plant_poles, complex).ravel()
+    p = p[(np.abs(p) > 0) & (np.abs(p.imag) > 0)]
+    zeta = -p.real / np.abs(p) if p.size else np.zeros(0)
+    light = zeta[(zeta > 0) & (zeta < LIGHT_DAMPING)]
+    return float(max(ZETA_MIN, light.min())) if light.size else ZETA_MIN
 
 
 def winding_count(f: np.ndarray, origin_poles: int) -> tuple[np.ndarray, np.ndarray]:
