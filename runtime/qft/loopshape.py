@@ -517,6 +517,7 @@ class _Problem:
     def __init__(self, table: _BoundTable, plant: Any, margin_db: float, cost_from: float,
                  p_rhp: int = 0, p_origin: int = 0):
         self.table = table
+        self.scores: dict[Controller, tuple[float, float]] = {}  # _score of controllers seen
         self.omega_last = cost_from  # the cost of feedback is measured from here on
         self.plant = plant
         if not (isinstance(plant, control.LTI) or callable(plant)):
@@ -778,9 +779,13 @@ def _merge_gains(ctrl: Controller) -> Controller:
 
 
 def _score(prob: _Problem, ctrl: Controller) -> tuple[float, float]:
-    """(worst margin relative to the safety margin, log10 cost): feasible designs first."""
-    m = prob.margins(ctrl).min() - prob.margin_db
-    return m, math.log10(max(prob.cost(ctrl), 1e-300))
+    """(worst margin relative to the safety margin, log10 cost): feasible designs first.
+    Kept per problem (the exact margins are the costly part, and each refinement's end is
+    scored twice: for the history and against the incumbent)."""
+    if ctrl not in prob.scores:
+        m = prob.margins(ctrl).min() - prob.margin_db
+        prob.scores[ctrl] = (m, math.log10(max(prob.cost(ctrl), 1e-300)))
+    return prob.scores[ctrl]
 
 
 def _better(a: tuple[float, float], b: tuple[float, float]) -> bool:
