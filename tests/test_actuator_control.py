@@ -279,3 +279,35 @@ def test_automatic_design_stability_by_nyquist_on_the_vertices(prob, auto, evals
     slow = p[np.argmax(p.real)]
     zc = [e for e in auto.controller.elements if type(e).__name__ == "ComplexZero"][0]
     assert abs(abs(slow) - zc.omega_n) < 0.05 * zc.omega_n
+
+
+def test_automatic_design_passes_its_dense_check_with_one_blas_thread(prob):
+    """The design does not depend on the BLAS thread count. With one OpenBLAS thread the loop
+    shaper used to take another optimisation path and end on a complex zero pair at damping
+    0.006 at 47 rad/s, inside the first mode's range (24.8..89 rad/s): every sampled bound held,
+    yet 462 of the 628 members (those with the mode below ~56 rad/s) were unstable. The cure is
+    the shaper's damping floor (no controller element sharper than the plant's modes).
+    Reference independent of the package's stability code: the Nyquist winding count of
+    ``1 + P_i G`` on a dense grid (numpy, unwrapped phase) for members across the mode range."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    with threadpoolctl.threadpool_limits(1):
+        d = ac.automatic_design(prob)
+    assert d.info["family_passed"] and d.info["family_stable"], d.info["design_check_frequency"]
+    G = d.controller
+    f1 = prob.family.beam.omega[0]
+    assert prob.nominal.beam.omega[0][0] == pytest.approx(f1.max())
+    # the sharpest controller feature is no sharper than the plant's first mode (damping 0.03)
+    cz = G.zeros[np.abs(G.zeros.imag) > 0]
+    assert cz.size and np.all(-cz.real / np.abs(cz) >= 0.03 * (1 - 1e-6))
+    # members across the mode range, the vertices first
+    pick = np.unique(np.concatenate([np.arange(0, prob.n_vertices, 16),
+                                     np.argsort(f1)[:: max(1, f1.size // 24)]]))
+    w = np.geomspace(1e-4, 1e9, 60_001)
+    L = prob.family.subset(pick).response(w) * G.at_omega(w)[None, :]
+    f = 1.0 + L
+    step = np.angle(f[:, 1:] / f[:, :-1])
+    assert np.abs(step).max() < 0.5                        # the grid resolves every curve
+    # open loop: no right half-plane pole, one integrator (the indentation adds -pi/2 twice)
+    total = 2.0 * step.sum(axis=1) - np.pi
+    encirclements = np.rint(-total / (2 * np.pi)).astype(int)
+    assert np.all(encirclements == 0), dict(zip(f1[pick][encirclements != 0], encirclements[encirclements != 0]))

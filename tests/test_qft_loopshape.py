@@ -595,3 +595,50 @@ def test_iteration_adds_the_frequencies_of_unstable_members_poles():
     w = _unstable_frequencies(stab)
     assert w.size == 2 and np.allclose(w, 20.0 ** (1 / 3) * np.sin(np.pi / 3), rtol=1e-9)
     assert _unstable_frequencies(closed_loop_stability(plants[:1], _Controller.from_tf([1.0], [1.0]))).size == 0
+
+
+def test_damping_floor_is_the_plants_lightest_modal_damping():
+    """merit.damping_floor against the pole formula p = wn (-zeta +- j sqrt(1 - zeta^2)), and
+    the refinement's search box: no free complex element below it."""
+    from trilayer.runtime.qft import ComplexZero as _CZ, Controller as _Controller, Gain as _Gain
+    from trilayer.runtime.qft.merit import ZETA_MIN, ParametricController, damping_floor
+
+    def pair(wn, z):
+        p = wn * (-z + 1j * math.sqrt(1 - z * z))
+        return [p, p.conjugate()]
+
+    poles = np.array(pair(89.0, 0.03) + pair(559.0, 0.021) + pair(3.0, 0.5) + [-2.0, 0.0])
+    assert damping_floor(poles) == pytest.approx(0.021, rel=1e-12)
+    assert damping_floor(np.array(pair(10.0, 0.001))) == ZETA_MIN        # never below ZETA_MIN
+    assert damping_floor(np.array(pair(10.0, 0.5) + [-1.0])) == ZETA_MIN  # nothing lightly damped
+    assert damping_floor(None) == ZETA_MIN                                # frequency-response plant
+    par = ParametricController(_Controller((_Gain(1.0), _CZ(30.0, 0.2))), (), (1.0, 100.0), zeta_min=0.03)
+    zeta_lo = 1.0 / (1.0 + math.exp(-par.lower[2]))
+    assert zeta_lo == pytest.approx(0.03, rel=1e-12)
+    assert par.build(np.array([0.0, math.log(30.0), -50.0])).elements[1].zeta == pytest.approx(0.03, rel=1e-9)
+    with pytest.raises(ValueError, match="zeta_min"):
+        ParametricController(_Controller((_Gain(1.0),)), (), (1.0, 100.0), zeta_min=0.9)
+
+
+def test_shape_loop_search_box_keeps_complex_elements_as_damped_as_the_plant_mode():
+    """The refinement's box on a lightly damped plant (zeta 0.04, and a stiffer mode at 0.2):
+    every free damping ratio at least 0.04, the nominal plant's lightest modal damping (a
+    sharper notch hides between the design frequencies); a seed already sharper keeps its
+    own value as the box edge (the seed is a legal design)."""
+    from trilayer.runtime import qft
+    from trilayer.runtime.qft.bound_table import BoundTable
+    from trilayer.runtime.qft.shaping_problem import ShapingProblem
+
+    z_p, w_p = 0.04, 8.0
+    plant = (control.tf([w_p**2], [1.0, 2 * z_p * w_p, w_p**2]) * control.tf([1.0], [1.0, 1.0])
+             * control.tf([400.0], [1.0, 8.0, 400.0]))
+    omega = np.geomspace(0.3, 30.0, 9)
+    points = np.array([[complex(np.squeeze((k * plant)(1j * w))) for w in omega] for k in (0.7, 1.4)])
+    bset = qft.bounds(points, plant, [qft.robust_stability(1.3)], omega, np.arange(-360.0, 0.1, 5.0))
+    prob = ShapingProblem(BoundTable.from_bounds(bset), plant, 0.05, float(omega[-1]))
+    seed = Controller((Gain(1.0), Integrator(1), ComplexZero(6.0, 0.3), ComplexPole(50.0, 0.01), RealPole(80.0)))
+    par = prob.merit_for(seed, ()).param
+    zeta = lambda q: 1.0 / (1.0 + np.exp(-q))  # noqa: E731  (the elements' logit parameters)
+    assert zeta(par.lower[2]) == pytest.approx(z_p, rel=1e-9)     # the free zero pair
+    assert zeta(par.lower[4]) == pytest.approx(0.01, rel=1e-9)    # the sharper seed pole pair
+    assert zeta(par.upper[2]) == pytest.approx(0.995, rel=1e-9)
