@@ -116,7 +116,8 @@ def _seed_structure(prob: ControlProblem) -> Controller:
 
 def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | None = None,
                      structure: Controller | None = None, n_starts: int = 3,
-                     margin_db: float = 0.5, max_rounds: int = 3, later_starts: int = 1) -> Design:
+                     margin_db: float = 0.5, max_rounds: int = 3, later_starts: int = 1,
+                     maxiter: int = 1500) -> Design:
     """Design ``G`` by automatic QFT loop shaping and ``F`` by automatic prefilter design.
 
     Steps: templates of :attr:`ControlProblem.design_family` at :data:`DESIGN_OMEGA`; bounds
@@ -148,6 +149,11 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     max_rounds : int
         loop-shaping rounds: after each, the dense family is checked and the frequencies where
         a member fails are added to the design frequencies.
+    maxiter : int
+        evaluation budget of each refinement start. On this problem the Nelder-Mead polish
+        spends whatever it is given; 1500 (half of ``shape_loop``'s default) gave designs as
+        good (cost of feedback 5.8e8..7.8e8 against 6.6e8..9.8e8 with 3000, every one passing
+        the dense check with 1 and 2 BLAS threads) in half the CPU time.
 
     Returns
     -------
@@ -182,7 +188,7 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     rounds = qft.iterate_loop_shaping(lambda omega: design_bounds(prob, omega), prob.nominal.member(0),
                                       check_family, prob.frequency_specs, w, ctrl, initial_bounds=bset,
                                       max_rounds=max_rounds, fixed=fixed, use_lp=use_lp, n_starts=n_starts,
-                                      later_starts=later_starts, margin_db=margin_db,
+                                      later_starts=later_starts, margin_db=margin_db, maxiter=maxiter,
                                       progress=lambda line: say(f"{line} ({time.perf_counter() - t0:.1f} s)"))
     res, w, bset, worst, round_ = rounds.loop, rounds.omega, rounds.bounds, rounds.worst, rounds.rounds - 1
     G = res.controller

@@ -87,6 +87,7 @@ def iterate_loop_shaping(
     n_starts: int = 4,
     later_starts: int = 2,
     margin_db: float = 0.05,
+    maxiter: int = 3000,
     max_new: int = 12,
     plant_unstable_poles: int = 0,
     plant_origin_poles: int = 0,
@@ -132,6 +133,8 @@ def iterate_loop_shaping(
         Refinement starts of the later rounds.
     margin_db : float
         Margin (dB) the loop shaping keeps inside every bound.
+    maxiter : int
+        Evaluation budget of each refinement start (``shape_loop``'s ``maxiter``).
     max_new : int
         Most failing frequencies added per round.
     plant_unstable_poles, plant_origin_poles : int
@@ -165,7 +168,7 @@ def iterate_loop_shaping(
     ctrl = structure
     for round_ in range(max_rounds):
         res = shape_loop(_combined(bset), nominal, ctrl, fixed=fixed, use_lp=use_lp and round_ == 0,
-                         n_starts=n_starts if round_ == 0 else later_starts, margin_db=margin_db,
+                         n_starts=n_starts if round_ == 0 else later_starts, margin_db=margin_db, maxiter=maxiter,
                          specs=tuple(s for s in specs if getattr(s, "kind", "tracking") != "tracking"),
                          plant_unstable_poles=plant_unstable_poles, plant_origin_poles=plant_origin_poles)
         ctrl = res.controller

@@ -73,6 +73,7 @@ from typing import Any
 import control
 import numpy as np
 import scipy.optimize
+import threadpoolctl
 
 from .bound_table import BoundTable, bound_margins  # noqa: F401  (importable from here)
 from .controller import Controller
@@ -370,34 +371,39 @@ def shape_loop(
     if any(not -len(structure.elements) <= i < len(structure.elements) for i in fixed):
         raise ValueError(f"fixed indices {tuple(fixed)} out of range")
     fixed = tuple(sorted({i % len(structure.elements) for i in fixed}))
-    history: list = []
-    seed_ctrl = merge_gains(structure) if not fixed else structure
-    floor = (plant_unstable_poles, plant_origin_poles, min_damping)
-    dense_table = _dense_table(base)
-    rng = np.random.default_rng(seed)
-    best, best_s = None, None
-    for round_ in range(dense_rounds + 1):
-        best, best_s = _shape_once(prob, seed_ctrl if best is None else best, fixed, use_lp and round_ == 0,
-                                   refine, maxiter, n_starts if round_ == 0 else 1, lp_iterations,
-                                   sector_deg, rng, history, floor, best, best_s)
-        fail = dense_failures(prob, dense_table, best)
-        if not fail.any() or round_ == dense_rounds:
-            break
-        # the failing dense frequencies join the design frequencies, and the high-frequency
-        # bound at 10 points per decade over the whole span (else the optimiser only moves the
-        # crossover beyond the added frequencies)
-        dw = dense_table[0].omega
-        rows = np.flatnonzero(fail)
-        n = int(math.ceil(10 * math.log10(DENSE_SPAN))) + 1
-        w_hi = base.omega[-1] * np.geomspace(1.0, DENSE_SPAN, n)[1:]
-        rows = np.union1d(rows, np.searchsorted(dw, w_hi).clip(0, dw.size - 1))
-        rows = rows[~np.isin(dw[rows], prob.table.omega)]
-        table = prob.table.merged(dense_table[0].rows_at(dw[rows], rows, "dense"))
-        prob = ShapingProblem(table, plant, margin_db, float(base.omega[-1]), plant_unstable_poles, plant_origin_poles)
-        best_s = _score_stable(prob, best, floor)  # rescored on the larger table
-        history.append((f"dense[{round_}]", float(10 ** best_s[1]), float(best_s[0] + margin_db)))
-    return loop_verdict(prob, best, history, active_db, plant_unstable_poles, plant_origin_poles,
-                   min_damping, dense_table, tuple(specs))
+    # one BLAS thread: the shaper's linear algebra is small (closed-loop eigenvalues of one
+    # loop, SLSQP's least squares), where threads only add overhead, and its optimiser path
+    # must not depend on the caller's thread count (a path change once ended on a design that
+    # failed its dense check); process-wide for the duration of the call
+    with threadpoolctl.threadpool_limits(1, user_api="blas"):
+        history: list = []
+        seed_ctrl = merge_gains(structure) if not fixed else structure
+        floor = (plant_unstable_poles, plant_origin_poles, min_damping)
+        dense_table = _dense_table(base)
+        rng = np.random.default_rng(seed)
+        best, best_s = None, None
+        for round_ in range(dense_rounds + 1):
+            best, best_s = _shape_once(prob, seed_ctrl if best is None else best, fixed, use_lp and round_ == 0,
+                                       refine, maxiter, n_starts if round_ == 0 else 1, lp_iterations,
+                                       sector_deg, rng, history, floor, best, best_s)
+            fail = dense_failures(prob, dense_table, best)
+            if not fail.any() or round_ == dense_rounds:
+                break
+            # the failing dense frequencies join the design frequencies, and the high-frequency
+            # bound at 10 points per decade over the whole span (else the optimiser only moves the
+            # crossover beyond the added frequencies)
+            dw = dense_table[0].omega
+            rows = np.flatnonzero(fail)
+            n = int(math.ceil(10 * math.log10(DENSE_SPAN))) + 1
+            w_hi = base.omega[-1] * np.geomspace(1.0, DENSE_SPAN, n)[1:]
+            rows = np.union1d(rows, np.searchsorted(dw, w_hi).clip(0, dw.size - 1))
+            rows = rows[~np.isin(dw[rows], prob.table.omega)]
+            table = prob.table.merged(dense_table[0].rows_at(dw[rows], rows, "dense"))
+            prob = ShapingProblem(table, plant, margin_db, float(base.omega[-1]), plant_unstable_poles, plant_origin_poles)
+            best_s = _score_stable(prob, best, floor)  # rescored on the larger table
+            history.append((f"dense[{round_}]", float(10 ** best_s[1]), float(best_s[0] + margin_db)))
+        return loop_verdict(prob, best, history, active_db, plant_unstable_poles, plant_origin_poles,
+                                min_damping, dense_table, tuple(specs))
 
 
 #: Most refinement starts and optimiser iterations :func:`shape_loop` accepts.

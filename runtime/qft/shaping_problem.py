@@ -104,6 +104,8 @@ class ShapingProblem:
                  p_rhp: int = 0, p_origin: int = 0):
         self.table = table
         self.scores: dict[Controller, tuple[float, float]] = {}  # score() of controllers seen
+        self._margins: dict[Controller, np.ndarray] = {}  # margins() of controllers seen
+        self._nominal: dict[bytes, np.ndarray] = {}  # nominal_at() per frequency grid
         self.omega_last = cost_from  # the cost of feedback is measured from here on
         self.plant = plant
         if not (isinstance(plant, control.LTI) or callable(plant)):
@@ -179,7 +181,30 @@ class ShapingProblem:
         numpy.ndarray
             dB per design frequency.
         """
-        return self.table.exact_margins(self.p0 * ctrl.at_omega(self.table.omega))
+        if ctrl not in self._margins:  # kept: the scores and the verdict ask again
+            self._margins[ctrl] = self.table.exact_margins(self.p0 * ctrl.at_omega(self.table.omega))
+            self._margins[ctrl].setflags(write=False)
+        return self._margins[ctrl]
+
+    def nominal_at(self, omega: np.ndarray) -> np.ndarray:
+        """The nominal plant at ``omega`` (kept per grid: the dense verification grid is
+        evaluated after every round and again by the verdict).
+
+        Parameters
+        ----------
+        omega : numpy.ndarray
+            Frequencies (rad/s), 1-D.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``P0(j omega)``, read-only.
+        """
+        key = np.asarray(omega, float).tobytes()
+        if key not in self._nominal:
+            self._nominal[key] = nominal_response(self.plant, omega)
+            self._nominal[key].setflags(write=False)
+        return self._nominal[key]
 
     def cost(self, ctrl: Controller) -> float:
         """:func:`feedback_cost` of ``ctrl`` from the highest design frequency on.

@@ -97,7 +97,7 @@ def dense_failures(prob: ShapingProblem, dense: tuple[BoundTable, BoundTable], c
     numpy.ndarray of bool
     """
     w = dense[0].omega
-    loop = nominal_response(prob.plant, w) * ctrl.at_omega(w)
+    loop = prob.nominal_at(w) * ctrl.at_omega(w)
     last = dense[0].bounds[0]  # every row is the last design frequency's bound
     if hasattr(last, "margin_db") and np.all(np.isfinite(loop)) and np.all(loop != 0):
         m = last.margin_db(np.degrees(np.angle(loop)), 20.0 * np.log10(np.abs(loop)))
@@ -136,7 +136,7 @@ def loop_verdict(prob: ShapingProblem, ctrl: Controller, history: list, active_d
     """
     table = prob.table
     loop = prob.p0 * ctrl.at_omega(table.omega)
-    margins = table.exact_margins(loop)
+    margins = prob.margins(ctrl).copy()
     allowed = table.allowed(loop)
     stable = prob.stable(ctrl, p_rhp, p_origin)
     damped = prob.stable(ctrl, p_rhp, p_origin, min_damping) if stable else False
