@@ -271,14 +271,15 @@ def _prefilter(prob: ControlProblem, G: Controller, members: _plant.PlantFamily)
         pre = design_prefilter(T_all[:, keep], w, prob.tracking.lower, prob.tracking.upper,
                                dc_gain=1.0, max_order=4, margin_db=0.05)
         base = pre.prefilter.elements + notch.elements
+        final = None  # the loops' DC gain: the roll-off poles (unit DC gain) leave it alone
         for w_r in ROLL_OFF:
             F = Controller(base + ((RealPole(w_r), RealPole(w_r)) if w_r else ()))
             loops = closed_loop_family(fam, G, F)
             res = simulate_family(loops, STEP_TIME, reference=1.0)
             if not np.all(np.isfinite(res.output)):
                 continue
-            m = qft.step_metrics(STEP_TIME, res.output, loops.dcgain()[0, 0], 1.0,
-                                      spec.settling_band)
+            final = loops.dcgain()[0, 0] if final is None else final
+            m = qft.step_metrics(STEP_TIME, res.output, final, 1.0, spec.settling_band)
             ok = (m.overshoot.max() <= 0.95 * spec.overshoot
                   and m.settling_time.max() <= 0.95 * spec.settling_time)
             key = (not ok, float(np.abs(res.control).max()) if ok else float(m.settling_time.max()))
