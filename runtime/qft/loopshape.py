@@ -20,11 +20,15 @@ It runs
    Right half-plane zeros of the LP numerator are reflected into the left half-plane;
 2. a *local refinement* (from the LP result, the seed and deterministic perturbations) over
    the gain, poles and zeros of the controller in log coordinates (zeta as a logit), inside a
-   search box (corner frequencies within a factor 100 of the design band, damping ratios in
-   [0.005, 0.995], the gain within e^25 of its start: no degenerate controllers), on the
+   search box (corner frequencies within a factor 100 of the design band, damping ratios from
+   the nominal plant's lightest modal damping (at least 0.005, see
+   :func:`~trilayer.runtime.qft.merit.damping_floor`: no controller feature sharper than the
+   plant's modes, which the design frequencies would not resolve) to 0.995, the gain within
+   e^25 of its start: no degenerate controllers), on the
    vectorised merit of :mod:`~trilayer.runtime.qft.merit` (many candidates per numpy call):
    an SQP with batched finite-difference Jacobians (kept where it lowers the merit), then a
-   Nelder-Mead polish of the same merit function. The stability barrier works for every plant
+   Nelder-Mead polish of the same merit function, on one BLAS thread (the path does not
+   depend on the caller's thread count). The stability barrier works for every plant
    kind: the Nyquist count of the nominal loop on a fixed dense grid, graded by the spectral
    abscissa (rational plants) or the adaptive Nyquist count (callable plants) where the
    count says unstable or cannot resolve the curve;

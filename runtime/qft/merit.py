@@ -8,7 +8,9 @@ parameter vectors at once, without building element objects:
 * :class:`ParametricController` maps a batch ``X`` of parameter vectors ``(batch, n)`` to the
   controller values ``G(j omega)`` ``(batch, n_omega)`` (element by element, in Bode form), and
   holds the search box: every free corner frequency within ``[omega_min / 100, omega_max * 100]``
-  of the design frequencies, every free damping ratio within ``[ZETA_MIN, 1 - ZETA_MIN]``;
+  of the design frequencies, every free damping ratio within ``[zeta_min, 1 - ZETA_MIN]``
+  (``zeta_min`` from :func:`damping_floor`: the plant's lightest modal damping, at least
+  :data:`ZETA_MIN`);
 * :class:`LoopMerit` is the merit ``log10(cost) + 10 sum(v) + sum(v**2)`` (``v`` the bound
   shortfalls in dB below the safety margin) of each candidate, plus a stability barrier that
   works for every plant kind: the Nyquist count ``Z = N + P`` of the nominal loop on a fixed
