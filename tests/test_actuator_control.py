@@ -281,7 +281,7 @@ def test_automatic_design_stability_by_nyquist_on_the_vertices(prob, auto, evals
     assert abs(abs(slow) - zc.omega_n) < 0.05 * zc.omega_n
 
 
-def test_automatic_design_passes_its_dense_check_with_one_blas_thread(prob):
+def test_automatic_design_passes_its_dense_check_with_one_blas_thread(prob, auto):
     """The design does not depend on the BLAS thread count. With one OpenBLAS thread the loop
     shaper used to take another optimisation path and end on a complex zero pair at damping
     0.006 at 47 rad/s, inside the first mode's range (24.8..89 rad/s): every sampled bound held,
@@ -294,6 +294,10 @@ def test_automatic_design_passes_its_dense_check_with_one_blas_thread(prob):
         d = ac.automatic_design(prob)
     assert d.info["family_passed"] and d.info["family_stable"], d.info["design_check_frequency"]
     G = d.controller
+    # the same design as the session's (default BLAS threads): the shaper's path no longer
+    # depends on the thread count
+    w_cmp = np.geomspace(1e-2, 1e7, 200)
+    np.testing.assert_allclose(G.at_omega(w_cmp), auto.controller.at_omega(w_cmp), rtol=1e-6)
     f1 = prob.family.beam.omega[0]
     assert prob.nominal.beam.omega[0][0] == pytest.approx(f1.max())
     # the sharpest controller feature is no sharper than the plant's first mode (damping 0.03)

@@ -117,7 +117,7 @@ def _seed_structure(prob: ControlProblem) -> Controller:
 def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | None = None,
                      structure: Controller | None = None, n_starts: int = 3,
                      margin_db: float = 0.5, max_rounds: int = 3, later_starts: int = 1,
-                     maxiter: int = 1500) -> Design:
+                     maxiter: int = 2000) -> Design:
     """Design ``G`` by automatic QFT loop shaping and ``F`` by automatic prefilter design.
 
     Steps: templates of :attr:`ControlProblem.design_family` at :data:`DESIGN_OMEGA`; bounds
@@ -151,9 +151,10 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
         a member fails are added to the design frequencies.
     maxiter : int
         evaluation budget of each refinement start. On this problem the Nelder-Mead polish
-        spends whatever it is given; 1500 (half of ``shape_loop``'s default) gave designs as
-        good (cost of feedback 5.8e8..7.8e8 against 6.6e8..9.8e8 with 3000, every one passing
-        the dense check with 1 and 2 BLAS threads) in half the CPU time.
+        spends whatever it is given, and the end point moves with the budget as with any
+        change of path (measured: cost of feedback 7.9e8 with 2000, 1.15e9 with 3000, 1.37e9
+        with 1500; |G(j 1e5)| 1.6e7, 1.9e7, 2.3e7 V/mm; every one passing the dense check):
+        2000 is two thirds of ``shape_loop``'s default and as good as any.
 
     Returns
     -------

@@ -83,7 +83,7 @@ from .bound_table import BoundTable, bound_margins  # noqa: F401  (importable fr
 from .controller import Controller
 from .elements import Element, Gain, Integrator, RealPole, RealZero
 from .lp_cut import lp_first_cut
-from .merit import sqp_refine
+from .merit import ParametricController, sqp_refine
 from .shaping_problem import ShapingProblem, feedback_cost, merge_gains  # noqa: F401
 from .shaping_verdict import LoopShapeResult, dense_failures, loop_verdict
 from .validation import check_real, nominal_response, zeros_poles_gain
@@ -445,20 +445,24 @@ def _shape_once(prob: ShapingProblem, seed_ctrl: Controller, fixed: tuple, use_l
                 best, best_s = cand, cand_s
         return best, best_s
     for n in range(max(n_starts, len(starts))):
-        start = starts[n] if n < len(starts) else _perturb(best, rng, fixed)
+        start = starts[n] if n < len(starts) else _perturb(prob, best, rng, fixed)
         cand = _refine(prob, start, fixed, maxiter, history, f"refine[{n}]")
         cand_s = _score_stable(prob, cand, floor)
         if _better(cand_s, best_s):
             best, best_s = cand, cand_s
     return best, best_s
 
-def _perturb(ctrl: Controller, rng: np.random.Generator, fixed: Sequence[int]) -> Controller:
-    els = list(ctrl.elements)
-    for i, e in enumerate(els):
-        p = e.to_params()
-        if p.size and i not in set(fixed):
-            els[i] = e.from_params(p + rng.normal(0.0, 0.5, p.size))
-    return Controller(tuple(els))
+def _perturb(prob: ShapingProblem, ctrl: Controller, rng: np.random.Generator, fixed: Sequence[int]) -> Controller:
+    """A new start near ``ctrl``: its free parameters plus N(0, 0.5) in log coordinates, the
+    damping ratios kept inside the damping box (a start outside the box would widen it: see
+    :class:`~trilayer.runtime.qft.merit.ParametricController`)."""
+    par = ParametricController(ctrl, fixed, (float(prob.table.omega.min()), float(prob.omega_last)),
+                               prob.zeta_min)
+    x = par.x0 + rng.normal(0.0, 0.5, par.n)
+    z = par.kinds == 2
+    x[z] = np.clip(x[z], *par.zeta_box)
+    return par.build(x)
+
 
 def _better(a: tuple[float, float], b: tuple[float, float]) -> bool:
     if (a[0] >= 0 and b[0] >= 0) or a[0] == b[0]:

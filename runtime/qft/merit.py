@@ -93,6 +93,9 @@ class ParametricController:
         q_lo, q_hi = math.log(zeta_min / (1.0 - zeta_min)), -math.log(ZETA_MIN / (1.0 - ZETA_MIN))
         # the gain within GAIN_SPAN (natural log) of its start: the gain scan has already put it
         # near the bounds, and an unbounded gain lets a quasi-Newton step run to 0 or infinity
+        self.kinds = kinds
+        #: the damping box in logit coordinates (before any widening to the start)
+        self.zeta_box = (q_lo, q_hi)
         self.lower = np.select([kinds == 1, kinds == 2], [lo_w, q_lo], self.x0 - GAIN_SPAN)
         self.upper = np.select([kinds == 1, kinds == 2], [hi_w, q_hi], self.x0 + GAIN_SPAN)
         # a start outside the box widens the box to include it (the seed is a legal design)
