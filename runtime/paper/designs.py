@@ -117,7 +117,7 @@ def _seed_structure(prob: ControlProblem) -> Controller:
 def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | None = None,
                      structure: Controller | None = None, n_starts: int = 3,
                      margin_db: float = 0.5, max_rounds: int = 3, later_starts: int = 1,
-                     maxiter: int = 2000) -> Design:
+                     maxiter: int = 1500) -> Design:
     """Design ``G`` by automatic QFT loop shaping and ``F`` by automatic prefilter design.
 
     Steps: templates of :attr:`ControlProblem.design_family` at :data:`DESIGN_OMEGA`; bounds
@@ -152,9 +152,12 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     maxiter : int
         evaluation budget of each refinement start. On this problem the Nelder-Mead polish
         spends whatever it is given, and the end point moves with the budget as with any
-        change of path (measured: cost of feedback 7.9e8 with 2000, 1.15e9 with 3000, 1.37e9
-        with 1500; |G(j 1e5)| 1.6e7, 1.9e7, 2.3e7 V/mm; every one passing the dense check):
-        2000 is two thirds of ``shape_loop``'s default and as good as any.
+        change of path. Measured (after the secular FEM eigen-solver): 1500 meets all seven
+        specs on the dense sampling (cost of feedback 1.37e9, |G(j 1e5)| 2.3e7 V/mm); 2000 and
+        3000 meet the frequency specs and stability (costs 7.9e8, 1.15e9) but leave step
+        responses of members near 30 mg with overshoots of 4.9 and 135 (a closed-loop pair next
+        to the complex zeros, which sit at 24.8 rad/s, the lowest first-mode frequency): the
+        step specs are only judged after the loop is fixed (:func:`_prefilter`).
 
     Returns
     -------
