@@ -517,7 +517,7 @@ def test_generic_paths_agree(monkeypatch):
     numpy.testing.assert_allclose(general_tip.shapes, reference.shapes, rtol=1e-10, atol=1e-10
                                   * numpy.abs(reference.shapes).max())
     monkeypatch.undo()
-    monkeypatch.setattr(fem_eigen, "_curvature_factor", lambda: None)
+    monkeypatch.setattr(fem_eigen, "curvature_factor", lambda: None)
     fem_eigen._unit.cache_clear()
     try:
         cholesky = fem.cantilever(1.0e-7, 4e-4, 0.025, 6, tip_mass=tips)

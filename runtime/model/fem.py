@@ -46,8 +46,8 @@ import numpy
 from numpy.typing import ArrayLike
 
 from trilayer.generated import beam_element
-from trilayer.runtime.model.fem_assembly import (_assemble, _assemble_vector, _batch_last,
-                                                 _batch_last_to_first, _count, _positive,
+from trilayer.runtime.model.fem_assembly import (assemble_unchecked, assemble_vector_unchecked, batch_axes_last,
+                                                 matrix_axes_last, check_count, check_positive,
                                                  assemble, assemble_banded, assemble_vector,
                                                  hermite_shape_functions, scatter_matrix)
 from trilayer.runtime.model.fem_eigen import unit_eigen
@@ -148,8 +148,8 @@ def _load_vector(length: numpy.ndarray, n: int, load: str) -> numpy.ndarray:
     """Clamped nodal load ``(*batch_length, 2 n)`` of a unit moment or unit tip force."""
     if load == "moment":
         ell = length / n
-        fe = _batch_last_to_first(beam_element.moment_load(ell), 1)             # batch + (4,)
-        F = _assemble_vector(numpy.broadcast_to(fe[..., None, :], fe.shape[:-1] + (n, 4)))
+        fe = matrix_axes_last(beam_element.moment_load(ell), 1)             # batch + (4,)
+        F = assemble_vector_unchecked(numpy.broadcast_to(fe[..., None, :], fe.shape[:-1] + (n, 4)))
     else:                                                                       # "tip_force"
         F = numpy.zeros(2 * (n + 1))
         F[-2] = 1.0
@@ -165,12 +165,12 @@ def _matrices(EI: numpy.ndarray, rho_a: numpy.ndarray, length: numpy.ndarray, n:
     varies the tip mass shares one ``K``, so its Cholesky factor is computed once.
     """
     ell = length / n
-    Me = _batch_last_to_first(beam_element.element_mass(ell, rho_a), 2)         # batch + (4, 4)
-    Ke = _batch_last_to_first(beam_element.element_stiffness(EI, ell), 2)
-    Mt = _batch_last_to_first(beam_element.tip_mass_matrix(ell, tip_mass), 2)
+    Me = matrix_axes_last(beam_element.element_mass(ell, rho_a), 2)         # batch + (4, 4)
+    Ke = matrix_axes_last(beam_element.element_stiffness(EI, ell), 2)
+    Mt = matrix_axes_last(beam_element.tip_mass_matrix(ell, tip_mass), 2)
     last = (numpy.arange(n) == n - 1)[:, None, None]                             # Eq. (20)
-    M = _assemble(Me[..., None, :, :] + last * Mt[..., None, :, :])[..., 2:, 2:]
-    K = _assemble(numpy.broadcast_to(Ke[..., None, :, :], Ke.shape[:-2] + (n, 4, 4)))
+    M = assemble_unchecked(Me[..., None, :, :] + last * Mt[..., None, :, :])[..., 2:, 2:]
+    K = assemble_unchecked(numpy.broadcast_to(Ke[..., None, :, :], Ke.shape[:-2] + (n, 4, 4)))
     return M, K[..., 2:, 2:], _load_vector(length, n, load)
 
 
@@ -198,18 +198,18 @@ def system_matrices(EI: ArrayLike, rho_a: ArrayLike, length: ArrayLike, n_elemen
     F : numpy.ndarray, shape (2 n, *batch)
         nodal load of a unit actuation moment.
     """
-    n = _count("n_elements", n_elements)
-    EI = _positive("EI", EI)
-    rho_a = _positive("rho_a", rho_a)
-    length = _positive("length", length)
-    tip_mass = _positive("tip_mass", tip_mass, allow_zero=True)
+    n = check_count("n_elements", n_elements)
+    EI = check_positive("EI", EI)
+    rho_a = check_positive("rho_a", rho_a)
+    length = check_positive("length", length)
+    tip_mass = check_positive("tip_mass", tip_mass, allow_zero=True)
     if load not in _LOADS:
         raise ValueError(f"load must be one of {_LOADS}, got {load!r}")
     batch = _batch_shape(EI=EI, rho_a=rho_a, length=length, tip_mass=tip_mass)
     M, K, F = _matrices(EI, rho_a, length, n, tip_mass, load)
-    M = _batch_last(numpy.broadcast_to(M, batch + M.shape[-2:]), 2)
-    K = _batch_last(numpy.broadcast_to(K, batch + K.shape[-2:]), 2)
-    F = _batch_last(numpy.broadcast_to(F, batch + F.shape[-1:]), 1)
+    M = batch_axes_last(numpy.broadcast_to(M, batch + M.shape[-2:]), 2)
+    K = batch_axes_last(numpy.broadcast_to(K, batch + K.shape[-2:]), 2)
+    F = batch_axes_last(numpy.broadcast_to(F, batch + F.shape[-1:]), 1)
     return M, K, F
 
 
@@ -264,13 +264,13 @@ def cantilever(EI: ArrayLike, rho_a: ArrayLike, length: ArrayLike, n_elements: i
     (``4 max(2 n_modes, n_modes + 8) <= 2 n_elements``) use subspace iteration on banded
     factors, O(n_elements) memory.
     """
-    n = _count("n_elements", n_elements)
-    EI = _positive("EI", EI)
-    rho_a = _positive("rho_a", rho_a)
-    length = _positive("length", length)
-    tip_mass = _positive("tip_mass", tip_mass, allow_zero=True)
+    n = check_count("n_elements", n_elements)
+    EI = check_positive("EI", EI)
+    rho_a = check_positive("rho_a", rho_a)
+    length = check_positive("length", length)
+    tip_mass = check_positive("tip_mass", tip_mass, allow_zero=True)
     n_free = 2 * n
-    n_modes = n_free if n_modes is None else _count("n_modes", n_modes)
+    n_modes = n_free if n_modes is None else check_count("n_modes", n_modes)
     if n_modes > n_free:
         raise ValueError(f"n_modes = {n_modes} exceeds the {n_free} DOFs of {n} element(s)")
     if load not in _LOADS:
@@ -281,7 +281,7 @@ def cantilever(EI: ArrayLike, rho_a: ArrayLike, length: ArrayLike, n_elements: i
         omega = numpy.broadcast_to(omega, batch + omega.shape[-1:]).copy()
     if V.shape[:-2] != batch:
         V = numpy.broadcast_to(V, batch + V.shape[-2:]).copy()
-    zeta = _positive("damping_ratio", damping_ratio, allow_zero=True)
+    zeta = check_positive("damping_ratio", damping_ratio, allow_zero=True)
     try:
         zeta = numpy.broadcast_to(zeta, (n_modes,) + batch)
     except ValueError:
@@ -292,8 +292,8 @@ def cantilever(EI: ArrayLike, rho_a: ArrayLike, length: ArrayLike, n_elements: i
     EI, rho_a, length, tip_mass = (numpy.broadcast_to(a, batch) for a in (EI, rho_a, length,
                                                                           tip_mass))
     return BeamModel(n_elements=n, EI=EI, rho_a=rho_a, length=length, tip_mass=tip_mass,
-                     omega=_batch_last(omega, 1), shapes=_batch_last(V, 2),
-                     participation=_batch_last(Qbar, 1), damping_ratio=zeta, load=load)
+                     omega=batch_axes_last(omega, 1), shapes=batch_axes_last(V, 2),
+                     participation=batch_axes_last(Qbar, 1), damping_ratio=zeta, load=load)
 
 
 def from_parameters(p: Any, n_elements: int = 6, tip_mass: ArrayLike = 0.0,

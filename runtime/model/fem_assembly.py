@@ -25,7 +25,7 @@ __all__ = ["hermite_shape_functions", "scatter_matrix", "assemble", "assemble_ba
 # input checking
 # --------------------------------------------------------------------------------------------
 
-def _positive(name: str, value: ArrayLike, allow_zero: bool = False) -> numpy.ndarray:
+def check_positive(name: str, value: ArrayLike, allow_zero: bool = False) -> numpy.ndarray:
     """Return ``value`` as a float array, raising unless real, finite and > 0 (or >= 0).
 
     Raises
@@ -56,7 +56,9 @@ def _positive(name: str, value: ArrayLike, allow_zero: bool = False) -> numpy.nd
     return array
 
 
-def _count(name: str, value: Any, minimum: int = 1) -> int:
+def check_count(name: str, value: Any, minimum: int = 1) -> int:
+    """Return ``value`` as an int, raising a ValueError naming ``name`` unless it is an integer
+    (not a bool) >= ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, (int, numpy.integer)) or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
@@ -88,7 +90,7 @@ def hermite_shape_functions(xi: ArrayLike, length: ArrayLike) -> numpy.ndarray:
     xi = numpy.asarray(xi, dtype=float)
     if numpy.any((xi < 0) | (xi > 1)) or not numpy.all(numpy.isfinite(xi)):
         raise ValueError("xi must lie in [0, 1] (local element coordinate)")
-    length = _positive("length", length)
+    length = check_positive("length", length)
     return beam_element.shape_functions(length, xi * length)
 
 
@@ -110,7 +112,7 @@ def scatter_matrix(n_elements: int) -> numpy.ndarray:
     -------
     numpy.ndarray, shape (16 n_elements, N**2), read-only
     """
-    n = _count("n_elements", n_elements)
+    n = check_count("n_elements", n_elements)
     N = 2 * (n + 1)
     local = numpy.arange(4)
     rows = 2 * numpy.arange(n)[:, None] + local[None, :]             # (n, 4) global DOF
@@ -142,10 +144,10 @@ def assemble(elements: ArrayLike) -> numpy.ndarray:
     if elements.ndim < 3 or elements.shape[:2] != (4, 4):
         raise ValueError(f"assemble: expected element matrices of shape (4, 4, n, ...), "
                          f"got {elements.shape}")
-    return _batch_last(_assemble(numpy.moveaxis(elements, (0, 1, 2), (-2, -1, -3))), 2)
+    return batch_axes_last(assemble_unchecked(numpy.moveaxis(elements, (0, 1, 2), (-2, -1, -3))), 2)
 
 
-def _assemble(elements: numpy.ndarray) -> numpy.ndarray:
+def assemble_unchecked(elements: numpy.ndarray) -> numpy.ndarray:
     """:func:`assemble` with the batch axes first: ``(*batch, n, 4, 4)`` to ``(*batch, N, N)``.
 
     Entry ``(a, b)`` of element ``e`` goes to flat index ``(2 e + a) N + 2 e + b = e (2 N + 2)
@@ -184,10 +186,10 @@ def assemble_banded(elements: ArrayLike) -> numpy.ndarray:
     if elements.ndim < 3 or elements.shape[:2] != (4, 4):
         raise ValueError(f"assemble_banded: expected element matrices of shape (4, 4, n, ...), "
                          f"got {elements.shape}")
-    return _batch_last(_assemble_banded(numpy.moveaxis(elements, (0, 1, 2), (-2, -1, -3))), 2)
+    return batch_axes_last(assemble_banded_unchecked(numpy.moveaxis(elements, (0, 1, 2), (-2, -1, -3))), 2)
 
 
-def _assemble_banded(elements: numpy.ndarray) -> numpy.ndarray:
+def assemble_banded_unchecked(elements: numpy.ndarray) -> numpy.ndarray:
     """:func:`assemble_banded` with the batch axes first: ``(*batch, n, 4, 4)`` to
     ``(*batch, 4, N)``."""
     n = elements.shape[-3]
@@ -216,10 +218,10 @@ def assemble_vector(elements: ArrayLike) -> numpy.ndarray:
     if elements.ndim < 2 or elements.shape[0] != 4:
         raise ValueError(f"assemble_vector: expected element vectors of shape (4, n, ...), "
                          f"got {elements.shape}")
-    return _batch_last(_assemble_vector(numpy.moveaxis(elements, (0, 1), (-1, -2))), 1)
+    return batch_axes_last(assemble_vector_unchecked(numpy.moveaxis(elements, (0, 1), (-1, -2))), 1)
 
 
-def _assemble_vector(elements: numpy.ndarray) -> numpy.ndarray:
+def assemble_vector_unchecked(elements: numpy.ndarray) -> numpy.ndarray:
     """:func:`assemble_vector` with the batch axes first: ``(*batch, n, 4)`` to ``(*batch, N)``."""
     n = elements.shape[-2]
     # overlapping nodes: element e contributes its first half to node e, its second to e + 1
@@ -229,19 +231,19 @@ def _assemble_vector(elements: numpy.ndarray) -> numpy.ndarray:
     return out
 
 
-def _batch_last_to_first(a: numpy.ndarray, n_lead: int) -> numpy.ndarray:
+def matrix_axes_last(a: numpy.ndarray, n_lead: int) -> numpy.ndarray:
     """Move the leading ``n_lead`` (matrix) axes of a generated array behind the batch axes."""
     return numpy.moveaxis(a, tuple(range(n_lead)), tuple(range(-n_lead, 0)))
 
 
-def _batch_last(a: numpy.ndarray, n_core: int) -> numpy.ndarray:
+def batch_axes_last(a: numpy.ndarray, n_core: int) -> numpy.ndarray:
     """``(*batch, *core)`` to ``(*core, *batch)``, ``core`` being the last ``n_core`` axes."""
     n_batch = a.ndim - n_core
     return numpy.moveaxis(a, tuple(range(n_batch)), tuple(range(-n_batch, 0))) if n_batch else a
 
 
 
-def _curvature_factor() -> tuple[numpy.ndarray, numpy.ndarray] | None:
+def curvature_factor() -> tuple[numpy.ndarray, numpy.ndarray] | None:
     """``(C, w)`` with ``K_e = C^T diag(w) C`` exactly for the unit element, or None.
 
     ``C[0]`` is the element's mean curvature ``int N'' dx`` (the moment load), ``C[1]`` the

@@ -17,7 +17,7 @@ import numpy
 
 from trilayer.generated import beam_element
 from trilayer.runtime.model import fem_secular, fem_subspace
-from trilayer.runtime.model.fem_assembly import _assemble, _curvature_factor
+from trilayer.runtime.model.fem_assembly import assemble_unchecked, curvature_factor
 
 __all__ = ["unit_eigen"]
 
@@ -59,7 +59,7 @@ def _curvature_matrix(n: int) -> tuple[numpy.ndarray, numpy.ndarray, numpy.ndarr
     (``(theta, w)`` per node) in which ``G[:, perm]`` is lower triangular; None if the element
     stiffness has no exact curvature factor.
     """
-    factor = _curvature_factor()
+    factor = curvature_factor()
     if factor is None:
         return None
     C, w = factor
@@ -82,9 +82,9 @@ def _unit(n: int) -> _Unit:
     import scipy.linalg
 
     Me = numpy.broadcast_to(beam_element.element_mass(1.0, 1.0), (4, 4))
-    M0 = _assemble(numpy.broadcast_to(Me, (n, 4, 4)))[2:, 2:]
+    M0 = assemble_unchecked(numpy.broadcast_to(Me, (n, 4, 4)))[2:, 2:]
     Te = numpy.broadcast_to(beam_element.tip_mass_matrix(1.0, 1.0), (4, 4))
-    T = _assemble((numpy.arange(n) == n - 1)[:, None, None] * Te)[2:, 2:]
+    T = assemble_unchecked((numpy.arange(n) == n - 1)[:, None, None] * Te)[2:, 2:]
     curvature = _curvature_matrix(n)
     if curvature is not None:
         G, w, perm = curvature
@@ -95,7 +95,7 @@ def _unit(n: int) -> _Unit:
         K = G.T @ (G * w[:, None])
     else:  # generic element: the Cholesky factor of the assembled stiffness
         Ke = numpy.broadcast_to(beam_element.element_stiffness(1.0, 1.0), (4, 4))
-        K = _assemble(numpy.broadcast_to(Ke, (n, 4, 4)))[2:, 2:]
+        K = assemble_unchecked(numpy.broadcast_to(Ke, (n, 4, 4)))[2:, 2:]
         R = numpy.linalg.cholesky(K)
         H = scipy.linalg.solve_triangular(R, numpy.eye(2 * n), lower=True).T
         Hinv = R.T

@@ -13,7 +13,7 @@ import math
 import numpy
 from numpy.typing import ArrayLike
 
-from trilayer.runtime.model.fem_assembly import _batch_last, hermite_shape_functions
+from trilayer.runtime.model.fem_assembly import batch_axes_last, hermite_shape_functions
 from trilayer.runtime.model.validation import check_nonnegative
 
 __all__ = ["BeamModel", "modal_sum", "check_omega"]
@@ -190,7 +190,7 @@ class BeamModel:
                                  axis=-2)
         dof = 2 * element[..., None] + numpy.arange(4)               # batch + (n_x, 4)
         nodal = numpy.take_along_axis(full[..., None, :, :], dof[..., None], axis=-2)
-        return _batch_last(numpy.einsum("a...x,...xam->...xm", N, nodal), 2)
+        return batch_axes_last(numpy.einsum("a...x,...xam->...xm", N, nodal), 2)
 
 
 def modal_sum(omega_n: numpy.ndarray, zeta: numpy.ndarray, residues: numpy.ndarray,

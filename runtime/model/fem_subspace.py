@@ -15,7 +15,7 @@ import math
 import numpy
 
 from trilayer.generated import beam_element
-from trilayer.runtime.model.fem_assembly import _assemble_banded, _curvature_factor
+from trilayer.runtime.model.fem_assembly import assemble_banded_unchecked, curvature_factor
 
 __all__ = ["banded_unit", "subspace_eigen", "ITERATIVE_MIN_DOFS"]
 
@@ -52,7 +52,7 @@ def banded_unit(n: int) -> _BandedUnit | None:
     -------
     _BandedUnit or None
     """
-    factor = _curvature_factor()
+    factor = curvature_factor()
     T = beam_element.tip_mass_matrix(1.0, 1.0)
     if factor is None or numpy.count_nonzero(T) != 1 or T[2, 2] != 1.0:
         return None
@@ -74,7 +74,7 @@ def banded_unit(n: int) -> _BandedUnit | None:
     if not numpy.all(G_band[0]):
         return None
     Me = numpy.broadcast_to(beam_element.element_mass(1.0, 1.0), (n, 4, 4))
-    M_band = _assemble_banded(Me)[:, 2:]
+    M_band = assemble_banded_unchecked(Me)[:, 2:]
     perm = numpy.arange(N).reshape(n, 2)[:, ::-1].reshape(-1)
     weights = numpy.tile(w, n)
     for a in (G_band, perm, weights, M_band):
