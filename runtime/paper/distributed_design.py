@@ -47,7 +47,7 @@ from trilayer.runtime.qft import Controller, ComplexZero, Gain, Integrator, Real
 
 __all__ = ["DPS_BOX", "N_DESIGN_MASSES", "N_TEMPLATE_RANDOM", "DESIGN_OMEGA", "DpsProblem", "dps_problem",
            "nyquist_stable", "verify", "Verification", "design", "design_json", "step_responses",
-           "step_metrics", "step_checks", "STEP_OMEGA", "STEP_T", "PREFILTER_TOPS", "ROLL_OFF", "tabulated_nominal", "TABLE_PER_DECADE", "TABLE_SPAN"]
+           "step_metrics", "step_checks", "STEP_OMEGA", "STEP_T", "STEP_CHUNK", "PREFILTER_TOPS", "ROLL_OFF", "tabulated_nominal", "TABLE_PER_DECADE", "TABLE_SPAN"]
 
 #: Relative half-widths of the physical-parameter box (every name of ``distributed.BOX_NAMES``).
 DPS_BOX: Mapping[str, float] = {name: 0.1 for name in dps.BOX_NAMES}
@@ -413,7 +413,8 @@ def _prefilter(prob: DpsProblem, G: Controller, members: dps.DistributedFamily):
     zeros = [e.omega_n for e in notch.elements if isinstance(e, ComplexZero)]
     lo, hi = prob.tracking.band
     judge = dps.sample(prob.box, sampling="vertices")   # every vertex at both tip-mass ends
-    P = judge.response(STEP_OMEGA)
+    P = np.concatenate([judge.subset(np.arange(lo, min(lo + STEP_CHUNK, judge.n_members))).response(STEP_OMEGA)
+                        for lo in range(0, judge.n_members, STEP_CHUNK)])  # chunks: see STEP_CHUNK
     g = G.at_omega(STEP_OMEGA)[None]
     T_step = P * g / (1 + P * g)
     spec = prob.step_spec
@@ -466,6 +467,10 @@ def design_json(prob: DpsProblem, design_: Design, verification: Verification) -
 #: responses of the DPS design differ by 1.1e-4 (of a unit step; the settling band is 0.02).
 STEP_OMEGA = np.concatenate([np.arange(0.025, 200.0, 0.05), np.arange(200.5, 1000.0, 1.0),
                              np.arange(1002.0, 4000.0, 4.0)])
+#: Members per chunk of :func:`step_checks`: the exact beam at the 5550 frequencies of
+#: :data:`STEP_OMEGA` builds some 30 temporaries of ``members x 5550`` complex numbers (3 GB for
+#: all 1012 check members at once, 50 MB per chunk of 64).
+STEP_CHUNK = 64
 #: Times of :func:`step_responses`, s.
 STEP_T = np.linspace(0.0, 1.2, 401)
 
@@ -540,9 +545,13 @@ def step_checks(prob: DpsProblem, controller: Controller, prefilter: Controller,
     n = prob.check.n_members if n_members is None else min(qft.check_count("n_members", n_members, 1),
                                                            prob.check.n_members)
     fam = prob.check.subset(np.sort(rng.choice(prob.check.n_members, n, replace=False)))
-    H = qft.closed_loop_response(fam.response(STEP_OMEGA), controller, STEP_OMEGA) * prefilter.at_omega(STEP_OMEGA)[None]
-    over, settle = step_metrics(H, prob.step_spec.settling_band)
-    top = float(np.abs(H[:, -1]).max())
+    f = prefilter.at_omega(STEP_OMEGA)[None]
+    over, settle, top = np.empty(n), np.empty(n), 0.0
+    for lo in range(0, n, STEP_CHUNK):  # member chunks: the exact beam's temporaries stay small
+        part = np.arange(lo, min(lo + STEP_CHUNK, n))
+        H = qft.closed_loop_response(fam.subset(part).response(STEP_OMEGA), controller, STEP_OMEGA) * f
+        over[part], settle[part] = step_metrics(H, prob.step_spec.settling_band)
+        top = max(top, float(np.abs(H[:, -1]).max()))
     out = {}
     for name, value, req in (("step_overshoot", over, prob.step_spec.overshoot),
                              ("step_settling_time", settle, prob.step_spec.settling_time)):
