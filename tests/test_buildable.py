@@ -174,3 +174,24 @@ def test_frontier_command_refuses_bad_input_before_any_work(tmp_path: pathlib.Pa
     assert cli.main(["frontier", "--params", str(tmp_path / "missing.toml")]) == 2
     assert "not found" in capsys.readouterr().err
     assert "frontier" in cli.build_parser().format_help()
+
+
+def test_frontier_figure_draws_demands_without_a_design_off_the_noise_axis():
+    """A demand with no design has no noise amplification: its marker goes to the strip below the
+    frontier (its row the rejection level), never onto the noise axis at an arbitrary height."""
+    from types import SimpleNamespace as NS
+
+    from trilayer.runtime.report import buildable_sections as bs
+
+    pts = [NS(rejection=lvl, band_rad_s=(0.0, e), noise_amplification=n, feasible=n is not None)
+           for lvl in (0.1, 0.3) for e, n in ((0.01, 0.2), (0.1, 0.5 if lvl == 0.3 else None), (1.0, None))]
+    ev = lambda c: NS(cost={"noise_amplification": c}, check=NS(frequency=[None, NS(band=(0.0, 6.28))]))  # noqa: E731
+    res = NS(frontier=NS(points=pts, noise_limit=200.0), design=NS(info={"band_edge_rad_s": 0.05}),
+             evaluations={"paper": ev(3e10), "automatic": ev(2e8), "buildable": ev(0.8)})
+    fig = bs.frontier_figure(res)
+    main, strip = fig.axes
+    ys = {float(y) for line in main.lines for y in line.get_ydata()}
+    assert ys == {0.2, 0.5, 200.0, 3e10, 2e8, 0.8}  # noise amplifications, the budget, the designs
+    drawn = sorted((float(x), float(y)) for line in strip.lines for x, y in zip(line.get_xdata(), line.get_ydata()))
+    assert drawn == [(0.1, 0.0), (1.0, 0.0), (1.0, 1.0)]  # (band edge, row of its rejection level)
+    assert [t.get_text() for t in strip.get_yticklabels()] == ["0.1", "0.3"]

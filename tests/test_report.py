@@ -111,3 +111,19 @@ def test_tables_scroll_and_align_numbers_right_at_four_digits():
     assert "<td class='num'>0.1235</td>" in page and "<td class='num'>7</td>" in page
     assert "td.num{text-align:right" in page and ".scroll{overflow-x:auto" in page
     assert table.csv().splitlines()[1] == "E_ppy,0.123456789,7"  # CSV keeps every digit
+
+
+def test_update_json_extends_the_document_another_section_wrote(tmp_path):
+    report = Report("t")
+    assert report.update_json("design", {"distributed": {"gain": 3.0}}, default=lambda: {"gain": 1.0}) == \
+        {"gain": 1.0, "distributed": {"gain": 3.0}}        # nothing written yet: the default first
+    report.json("other", {"a": 1})
+    report.update_json("design", {"gain": 2.0, "certified": None})
+    with pytest.raises(ValueError):
+        report.update_json("design", {"bad": float("nan")})  # refused: the document is unchanged
+    with pytest.raises(TypeError, match="entries"):
+        report.update_json("design", [("gain", 1.0)])
+    report.write(tmp_path / "r")
+    assert json.loads((tmp_path / "r" / "design.json").read_text()) == {
+        "gain": 2.0, "distributed": {"gain": 3.0}, "certified": None}
+    assert json.loads((tmp_path / "r" / "other.json").read_text()) == {"a": 1}

@@ -186,20 +186,23 @@ def frontier_figure(results: BuildableResults, unit: str = "mm") -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    fig = Figure(figsize=(7.0, 4.2))
-    ax = fig.add_subplot()
+    fig = Figure(figsize=(7.0, 4.6))
     front = results.frontier
-    for level in sorted({p.rejection for p in front.points}):
-        pts = [p for p in front.points if p.rejection == level]
-        ok = [p for p in pts if p.feasible]
-        ax.loglog([p.band_rad_s[1] for p in ok], [p.noise_amplification for p in ok], "o-",
-                  label=f"least noise amplification, rejection {level:g}")
-        bad = [p.band_rad_s[1] for p in pts if not p.feasible]
-        if bad:  # no design at all: marked along the top edge of the axes
-            y = 0.96 - 0.05 * len(ax.lines) / 2
-            ax.plot(bad, [y] * len(bad), "x", color=ax.lines[-1].get_color(), ms=8,
-                    transform=ax.get_xaxis_transform(),
-                    label=f"no design within the hardware, rejection {level:g}")
+    levels = sorted({p.rejection for p in front.points})
+    none = {lvl: [p.band_rad_s[1] for p in front.points if p.rejection == lvl and not p.feasible]
+            for lvl in levels}
+    # demands without any design have no noise amplification: they get their own strip below
+    # the frontier (one row per rejection level) instead of a place on its noise axis
+    ax, strip = fig.subplots(2, 1, sharex=True, height_ratios=(5.0, 1.0)) if any(none.values()) else \
+        (fig.add_subplot(), None)
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.11, top=0.92, hspace=0.08)
+    for row, level in enumerate(levels):
+        ok = [p for p in front.points if p.rejection == level and p.feasible]
+        line, = ax.loglog([p.band_rad_s[1] for p in ok], [p.noise_amplification for p in ok], "o-",
+                          label=f"least noise amplification, rejection {level:g}")
+        if strip is not None and none[level]:
+            strip.plot(none[level], [row] * len(none[level]), "x", color=line.get_color(), ms=8,
+                       label=f"rejection {level:g}")
     ax.axhline(front.noise_limit, color="k", ls="--", label=f"noise budget {front.noise_limit:.3g} V/{unit}")
     for name, marker in (("paper", "s"), ("automatic", "D"), ("buildable", "*")):
         ev = results.evaluations[name]
@@ -207,11 +210,20 @@ def frontier_figure(results: BuildableResults, unit: str = "mm") -> Figure:
                 else ev.check.frequency[1].band[1])
         ax.plot([edge], [ev.cost["noise_amplification"]], marker, ms=10,
                 label=f"{name} design" + ("" if name == "buildable" else " (outside the hardware)"))
-    ax.set_xlabel("upper edge of the disturbance band (rad/s)")
     ax.set_ylabel(f"max |G/(1+L)| (V/{unit})")
     ax.set_title("Cost of feedback: least noise amplification per demand")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="center left", framealpha=0.9)
+    bottom = ax
+    if strip is not None:
+        strip.set_yticks(range(len(levels)), [f"{lvl:g}" for lvl in levels], fontsize=7)
+        strip.set_ylim(-0.7, len(levels) - 0.3)
+        strip.set_ylabel("rejection", fontsize=7)
+        strip.grid(True, axis="x", which="both", alpha=0.3)
+        strip.text(0.01, 0.5, "x: no design within the hardware", transform=strip.transAxes, fontsize=7,
+                   va="center", ha="left")
+        bottom = strip
+    bottom.set_xlabel("upper edge of the disturbance band (rad/s)")
     return fig
 
 
@@ -350,9 +362,7 @@ def _buildable_figures(report: Report, prob: Any, ev: Any) -> None:
 
 def _merge_design_json(report: Report, entries: Mapping[str, Any]) -> None:
     """Add ``entries`` to the ``design`` JSON document the control section wrote."""
-    document = dict(getattr(report, "_json", {}).get("design", {}))
-    document.update({k: _plain(v) for k, v in entries.items()})
-    report.json("design", document)
+    report.update_json("design", {k: _plain(v) for k, v in entries.items()})
 
 
 def _plain(x: Any) -> Any:

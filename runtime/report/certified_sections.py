@@ -66,10 +66,9 @@ def section(report: Report, control: Any, certify: bool = False, *, time_limit: 
                     "proves each spec for every member of the Eq. (11) x tip-mass box at every frequency of its "
                     "band by interval branch and bound, or finds a counterexample checked on the plant; the "
                     "values above are sampled (a finite family on a frequency grid).")
-    doc = dict(getattr(report, "_json", {}).get("design") or
-               ac.design_json(prob, designs["automatic"], evaluations["automatic"]))
-    doc["certified"] = certified_json(results["automatic"]) if results is not None else None
-    report.json("design", doc)  # the document the control section wrote, plus "certified"
+    # the document the control section wrote, plus "certified"
+    report.update_json("design", {"certified": certified_json(results["automatic"]) if results is not None else None},
+                       default=lambda: ac.design_json(prob, designs["automatic"], evaluations["automatic"]))
     return results
 
 

@@ -169,9 +169,7 @@ def _design(report: Report, p: Parameters, control: Any) -> None:
     doc = dd.design_json(prob, new, dd.Verification(results["distributed"], prob.check.n_members, 0.0))
     doc["comparison"] = {name: {k: {"achieved": v["achieved"], "passed": v["passed"]} for k, v in r.items()}
                          for name, r in results.items()}
-    existing = dict(report._json.get("design", {}))
-    existing["distributed"] = doc
-    report.json("design", existing)
+    report.update_json("design", {"distributed": doc})
 
 
 def _large_deflection(report: Report, p: Parameters) -> None:

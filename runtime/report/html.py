@@ -23,7 +23,7 @@ import math
 import os
 import pathlib
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -324,6 +324,46 @@ class Report:
         _check_name("json", name)
         json.dumps(document, allow_nan=False)  # fail now, not halfway through writing
         self._json[name] = document
+
+    def update_json(self, name: str, entries: Mapping[str, Any], default: Callable[[], Mapping[str, Any]] | None = None
+                    ) -> dict[str, Any]:
+        """Add or replace top-level ``entries`` of the JSON document ``name`` (as :meth:`json`).
+
+        Sections that extend a document another section wrote (``design.json``: the buildable,
+        certified and distributed entries beside the control section's) use this instead of
+        reading the report's documents.
+
+        Parameters
+        ----------
+        name : str
+            document name (``<name>.json``).
+        entries : mapping
+            top-level keys and their JSON-serialisable values.
+        default : callable, optional
+            builds the document's other entries if no section has written it yet (default:
+            start from an empty document).
+
+        Returns
+        -------
+        dict
+            the updated document (a copy: change it through this method only).
+
+        Raises
+        ------
+        TypeError
+            If ``entries`` is not a mapping with string keys.
+        ValueError
+            If the result is not JSON-serialisable without NaN (the document is then unchanged).
+        """
+        if not isinstance(entries, Mapping) or not all(isinstance(k, str) for k in entries):
+            raise TypeError(f"entries: expected a mapping with str keys, got {type(entries).__name__}")
+        if name in self._json:
+            document = dict(self._json[name])
+        else:
+            document = dict(default()) if default is not None else {}
+        document.update(entries)
+        self.json(name, document)
+        return dict(document)
 
     def contents(self) -> str:
         """The table of contents: a nested list of links to the sections and subsections."""
