@@ -27,7 +27,10 @@ module              concept
 ``certify``         certified verification over a parameter box (:func:`certify_specs`)
 ``hardware_specs``  specs from hardware limits: noise effort, unmodelled dynamics
 ``cancellation``    the rule against cancelling lightly damped plant poles
-``plots``           Nichols charts and family plots
+``nichols_chart``   Nichols axes, M-contours, the critical point, label placement
+``nichols_plots``   templates, bounds, loops and the design chart on a Nichols chart
+``family_plots``    time responses and frequency checks of a family as envelopes
+``plots``           the three plot modules under their former name
 ``shaping_page``    the interactive loop-shaping page (HTML text; ``trilayer shape``)
 ``gallery``         textbook QFT problems, solved and verified by brute force
 ==================  =====================================================================
@@ -57,16 +60,19 @@ from .enclosures import *  # noqa: F401,F403
 from .certify import *  # noqa: F401,F403
 from .hardware_specs import *  # noqa: F401,F403
 from .cancellation import *  # noqa: F401,F403
-from .plots import *  # noqa: F401,F403
+from .nichols_chart import *  # noqa: F401,F403
+from .nichols_plots import *  # noqa: F401,F403
+from .family_plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
 from . import (cancellation, certify, checks, controller, delay, elements, enclosures, families, gallery,
-               hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
+               family_plots, hardware_specs, horowitz, interval, iteration, loopshape, merit, nichols_chart,
+               nichols_plots, plots, prefilter, realisation,
                shaping_page, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
 MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
            stability, merit, loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation,
-           enclosures, certify, plots, shaping_page, gallery)
+           enclosures, certify, nichols_chart, nichols_plots, family_plots, plots, shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]
