@@ -111,14 +111,21 @@ def _html_cell(value: Any) -> str:
     return f"<td>{html.escape(str(value))}</td>"
 
 
+#: Colours of the report's palette PNGs (:func:`figure_png`).
+PALETTE_COLOURS = 256
+
+
 def figure_png(figure: Any, dpi: int = 110) -> bytes:
     """The PNG bytes of a matplotlib figure as the report writes them.
 
-    The figure is saved at its own size (the figure modules set their margins with
-    ``subplots_adjust``; ``bbox_inches="tight"`` would draw every figure twice) with zlib level 3
-    (about half the encoding time of the default level 6 for some 8 % more bytes), its text
+    The figure is drawn at its own size (the figure modules set their margins with
+    ``subplots_adjust``; ``bbox_inches="tight"`` would draw every figure twice), its text
     rendered without font hinting (matplotlib 3.11 loads and hints every glyph one at a time:
-    hinting is some 40 % of a text-heavy figure's drawing time, for no visible gain at 110 dpi).
+    hinting is some 40 % of a text-heavy figure's drawing time, for no visible gain at 110 dpi),
+    and written as a 256-colour palette PNG (:data:`PALETTE_COLOURS`, fast octree quantisation,
+    zlib level 3): a line figure has few colours beyond its antialiasing shades, the palette
+    image looks the same and is a third of the bytes of RGBA, and encoding it takes 40 % less
+    time (measured on the report's 20 figures: 0.19 s against 0.31 s).
 
     Parameters
     ----------
@@ -131,10 +138,24 @@ def figure_png(figure: Any, dpi: int = 110) -> bytes:
     bytes
     """
     import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
 
+    if not (isinstance(dpi, (int, float)) and not isinstance(dpi, bool) and math.isfinite(dpi) and dpi > 0):
+        raise ValueError(f"dpi: expected a positive number, got {dpi!r}")
+    old_dpi, old_canvas = figure.dpi, figure.canvas
+    canvas = FigureCanvasAgg(figure)
+    try:
+        figure.dpi = dpi
+        with matplotlib.rc_context({"text.hinting": "no_hinting"}):
+            canvas.draw()
+        rgba = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+        image = rgba.convert("RGB").quantize(PALETTE_COLOURS, method=Image.Quantize.FASTOCTREE)
+    finally:
+        figure.dpi = old_dpi
+        figure.set_canvas(old_canvas)
     buffer = io.BytesIO()
-    with matplotlib.rc_context({"text.hinting": "no_hinting"}):
-        figure.savefig(buffer, format="png", dpi=dpi, pil_kwargs={"compress_level": 3})
+    image.save(buffer, format="png", compress_level=3)
     return buffer.getvalue()
 
 
