@@ -128,3 +128,20 @@ def test_tabulated_nominal_matches_the_exact_nominal(p):
     assert error < 1e-5
     w = np.geomspace(1e-9, 1e14, 3001)  # inside and outside the table
     np.testing.assert_allclose(nominal(w), prob.nominal_response(w), rtol=2 * error)
+
+
+def test_step_checks_in_member_chunks_equal_one_batch(p, monkeypatch):
+    """The chunked step checks (bounded memory) give what one batch of every member gives."""
+    prob = dd.dps_problem(p, n_random=20, box={"D": 0.1, "R": 0.1, "E_pvdf": 0.1})
+    design = ac.paper_design()
+    monkeypatch.setattr(dd, "STEP_CHUNK", 10**6)
+    whole = dd.step_checks(prob, design.controller, design.prefilter, n_members=15)
+    monkeypatch.setattr(dd, "STEP_CHUNK", 4)   # 15 members: chunks of 4 and a last one of 3
+    chunked = dd.step_checks(prob, design.controller, design.prefilter, n_members=15)
+    assert whole.keys() == chunked.keys()
+    for name in whole:
+        for key in ("passed", "n_failing", "n_members"):
+            assert whole[name][key] == chunked[name][key]
+        for key in ("achieved", "truncation"):
+            assert chunked[name][key] == pytest.approx(whole[name][key], rel=1e-12, abs=1e-15)
+    assert whole["step_overshoot"]["n_members"] == 15
