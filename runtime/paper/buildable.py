@@ -57,7 +57,7 @@ from trilayer.runtime.qft import ComplexPole, Controller, Gain, Integrator, Real
 __all__ = ["STRUCTURE", "SEARCH_OMEGA", "BAND_EDGES", "REJECTION_LEVELS", "hardware_specs",
            "family_poles", "candidate_grid", "controller_of", "Search", "search", "FrontierPoint",
            "Frontier", "frontier", "buildable_design", "BuildableCheck", "check_buildable",
-           "buildable_json", "frontier_json", "LONG_STEP_TIME", "CHECK_OMEGA"]
+           "buildable_json", "frontier_json", "LONG_STEP_TIME", "CHECK_OMEGA", "SEARCH_CHUNK"]
 
 #: The candidate structure ``G(s) = k (1 + z/s) / (1 + 2 zeta s/a + (s/a)^2)``: integral
 #: action for the input disturbance (``|P(0)|`` = 8.5 mm/V), the PI zero ``z`` that ends it,
@@ -69,6 +69,11 @@ STRUCTURE = "k (1 + z/s) / (1 + 2 zeta s/a + (s/a)^2)"
 #: first-mode range (its peak is narrow: damping 0.03 gives a -3 dB width of 6 % of the mode).
 SEARCH_OMEGA = np.unique(np.concatenate([np.geomspace(1e-3, 1e5, 161), np.geomspace(20.0, 100.0, 81)]))
 
+#: Candidates per block of :func:`search`: 16 x 128 vertex members x 242 frequencies is 8 MB per
+#: complex temporary, which the allocator reuses from block to block. Blocks of 256 (127 MB per
+#: temporary, a fresh mapping each time) took 12.4 CPU-s for the 6000 candidates, 7 of them in
+#: the kernel zeroing pages, and 0.56 GB; blocks of 16 take 5.0 CPU-s and 0.19 GB, same values.
+SEARCH_CHUNK = 16
 #: Upper edges of the disturbance band swept by :func:`frontier`, rad/s (the paper's: 2 pi).
 BAND_EDGES = (0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 2.0 * np.pi)
 #: Rejection levels swept by :func:`frontier` (the paper's: 0.1).
@@ -246,7 +251,7 @@ class Search:
 
 
 def search(prob: ControlProblem, hw: _hardware.Hardware, rows: np.ndarray | None = None,
-           chunk: int = 256) -> Search:
+           chunk: int = SEARCH_CHUNK) -> Search:
     """Judge every candidate on the vertex members of ``prob.family`` at :data:`SEARCH_OMEGA`.
 
     Parameters
@@ -256,7 +261,8 @@ def search(prob: ControlProblem, hw: _hardware.Hardware, rows: np.ndarray | None
     rows : numpy.ndarray, optional
         ``(n, 4)`` candidates (default :func:`candidate_grid`).
     chunk : int
-        candidates per vectorised block (memory: ``chunk * members * frequencies`` complex).
+        candidates per vectorised block (memory: ``chunk * members * frequencies`` complex;
+        the result does not depend on it, see :data:`SEARCH_CHUNK`).
 
     Returns
     -------
