@@ -29,7 +29,11 @@ module                  concept
 ``families``            closed-loop families of a plant family, closed-loop magnitudes
 ``delay``               plant families with transport delays, Pade approximants
 ``stability``           closed-loop stability of a family or a nominal plant
+``bound_table``         the bounds as one array table (the loop shaper's margins)
 ``merit``               the loop shaper's vectorised merit and stability barrier
+``shaping_problem``     the loop shaper's problem: cost of feedback, gain scan, stability tests
+``lp_cut``              the loop shaper's LP first cut
+``shaping_verdict``     the loop shaper's verified result (:class:`LoopShapeResult`)
 ``loopshape``           automatic loop shaping (:func:`shape_loop`)
 ``iteration``           shape, check densely, add failing frequencies, reshape
 ``prefilter``           automatic prefilter design
@@ -47,7 +51,10 @@ module                  concept
 ``certify``             certified verification over a parameter box (:func:`certify_specs`)
 ``hardware_specs``      specs from hardware limits: noise effort, unmodelled dynamics
 ``cancellation``        the rule against cancelling lightly damped plant poles
-``plots``               Nichols charts and family plots
+``nichols_chart``       Nichols axes, M-contours, the critical point, label placement
+``nichols_plots``       templates, bounds, loops and the design chart on a Nichols chart
+``family_plots``        time responses and frequency checks of a family as envelopes
+``plots``               the three plot modules under their former name
 ``shaping_page``        the interactive loop-shaping page (HTML text; ``trilayer shape``)
 ``gallery``             textbook QFT problems, solved and verified by brute force
 ======================  ===============================================================================
@@ -79,7 +86,11 @@ from .plant_families import *  # noqa: F401,F403
 from .families import *  # noqa: F401,F403
 from .delay import *  # noqa: F401,F403
 from .stability import *  # noqa: F401,F403
+from .bound_table import *  # noqa: F401,F403
 from .merit import *  # noqa: F401,F403
+from .shaping_problem import *  # noqa: F401,F403
+from .lp_cut import *  # noqa: F401,F403
+from .shaping_verdict import *  # noqa: F401,F403
 from .loopshape import *  # noqa: F401,F403
 from .iteration import *  # noqa: F401,F403
 from .prefilter import *  # noqa: F401,F403
@@ -97,23 +108,28 @@ from .box_plants import *  # noqa: F401,F403
 from .certify import *  # noqa: F401,F403
 from .hardware_specs import *  # noqa: F401,F403
 from .cancellation import *  # noqa: F401,F403
-from .plots import *  # noqa: F401,F403
+from .nichols_chart import *  # noqa: F401,F403
+from .nichols_plots import *  # noqa: F401,F403
+from .family_plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (bound_checks, bound_type, boundaries, box_plants, cancellation, certify, checks,
-               closed_loop_bounds, controller, delay, delay_simulation, design_check, discretisation,
-               elements, enclosures, families, family_evaluator, frequency_checks, gallery,
-               general_bounds, general_specs, hardware_specs, horowitz, interval, interval_sets,
-               iteration, loopshape, merit, plant_families, plots, prefilter, real_intervals,
-               realisation, shaping_page, simulation, spec_base, specs, stability, templates,
-               time_metrics, time_signals, tracking_bounds, tracking_specs, validation)
+from . import (bound_checks, bound_table, bound_type, boundaries, box_plants, cancellation, certify,
+               checks, closed_loop_bounds, controller, delay, delay_simulation, design_check,
+               discretisation, elements, enclosures, families, family_evaluator, family_plots,
+               frequency_checks, gallery, general_bounds, general_specs, hardware_specs, horowitz,
+               interval, interval_sets, iteration, loopshape, lp_cut, merit, nichols_chart,
+               nichols_plots, plant_families, plots, prefilter, real_intervals, realisation,
+               shaping_page, shaping_problem, shaping_verdict, simulation, spec_base, specs, stability,
+               templates, time_metrics, time_signals, tracking_bounds, tracking_specs, validation)
 
 #: The submodules, in workflow order.
 MODULES = (validation, interval, boundaries, templates, spec_base, specs, general_specs, tracking_specs,
            interval_sets, bound_checks, bound_type, general_bounds, closed_loop_bounds, tracking_bounds,
            horowitz, elements, controller, realisation, family_evaluator, plant_families, families, delay,
-           stability, merit, loopshape, iteration, prefilter, discretisation, time_signals, simulation,
-           time_metrics, delay_simulation, frequency_checks, design_check, checks, hardware_specs,
-           cancellation, real_intervals, enclosures, box_plants, certify, plots, shaping_page, gallery)
+           stability, bound_table, merit, shaping_problem, lp_cut, shaping_verdict, loopshape, iteration,
+           prefilter, discretisation, time_signals, simulation, time_metrics, delay_simulation,
+           frequency_checks, design_check, checks, real_intervals, enclosures, box_plants, certify,
+           hardware_specs, cancellation, nichols_chart, nichols_plots, family_plots, plots, shaping_page,
+           gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]
