@@ -44,6 +44,7 @@ import control
 import numpy
 import scipy.linalg
 import scipy.special
+import threadpoolctl
 
 from trilayer.generated.admittance_series import SERIES_COEFFICIENTS
 from trilayer.runtime.model.params import Parameters
@@ -320,9 +321,12 @@ def step_current(p: Parameters, t: Any, n_terms: int = 200, tail: bool = True) -
     n_terms = check_n_terms(n_terms)
     a, K, tau = _groups_of(p)
     T0 = _tail_factor(a, K, n_terms) if tail else 1.0
-    poles = _poles(a, K / T0, tau * T0, n_terms)
+    # one BLAS thread: threads multiply the CPU time of a 201-square eigenproblem by ~15
+    with threadpoolctl.threadpool_limits(1, user_api="blas"):
+        poles = _poles(a, K / T0, tau * T0, n_terms)
     pn = _series_poles(a, n_terms)
-    dF = p.R + K * p.R**2 * p.C * poles**2 * numpy.sum((poles[:, None] + pn) ** -2.0, axis=1)
+    inverse = 1 / (poles[:, None] + pn)
+    dF = p.R + K * p.R**2 * p.C * poles**2 * numpy.sum(inverse * inverse, axis=1)
     residues = 0.5 / dF
     with numpy.errstate(under="ignore"):
         return numpy.exp(t[..., None] * poles) @ residues

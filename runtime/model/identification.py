@@ -19,7 +19,9 @@ import types
 from typing import Any, Mapping, Sequence
 
 import numpy
+import scipy.linalg
 import scipy.optimize
+import threadpoolctl
 
 from trilayer.runtime.model.admittance import (exact_response, identifiable_groups, poles_zeros,
                                                step_current)
@@ -263,21 +265,49 @@ def _check_q0(q0: Any) -> numpy.ndarray:
     return q
 
 
+def _projection(M: numpy.ndarray, dM: numpy.ndarray, y: numpy.ndarray
+                ) -> tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray]:
+    """Variable-projection residual ``r = M c - y`` (``c = M^+ y``) and its exact Jacobian.
+
+    ``dM[:, k]`` is the derivative of column ``k`` of ``M`` with respect to the ``k``-th
+    nonlinear parameter (each column depends on its own parameter only). With ``M = Q R`` and
+    ``P = 1 - Q Q^T`` (Golub and Pereyra 1973, column-wise):
+    ``dr/dx_k = c_k P dM_k - Q R^{-T} e_k (dM_k . r)``; the first term alone is Kaufman's
+    approximation, the second vanishes at a zero-residual fit.
+
+    Returns ``(r, c, J)``.
+    """
+    Q, R = numpy.linalg.qr(M)
+    R_inv = scipy.linalg.solve_triangular(R, numpy.eye(R.shape[0]), check_finite=False)
+    c = R_inv @ (Q.T @ y)
+    r = M @ c - y
+    Pd = dM - Q @ (Q.T @ dM)
+    G = Q @ (R_inv.T * numpy.sum(dM * r[:, None], axis=0))  # column k: Q R^-T e_k (dM_k . r)
+    return r, c, Pd * c - G
+
+
 def _varpro(basis, target: numpy.ndarray, weight: numpy.ndarray, q0: numpy.ndarray
             ) -> tuple[numpy.ndarray, numpy.ndarray, float]:
     """Variable projection: ``min_q min_c ||weight (basis(q) c - target)||`` over ``log q``.
 
-    ``basis(q)`` returns the (n_samples, 3) real matrix; the residues ``c`` enter linearly and
-    are solved exactly for every ``q``. Returns ``(q, c, max weighted error)``.
+    ``basis(q)`` returns the (n_samples, 3) real matrix and its column-wise derivative with
+    respect to ``log q``; the residues ``c`` enter linearly and are solved exactly for every
+    ``q``, the Jacobian is analytic (:func:`_projection`). Returns ``(q, c, max weighted error)``.
     """
-    def inner(x):
-        M = basis(numpy.exp(x)) * weight[:, None]
-        c = numpy.linalg.lstsq(M, target * weight, rcond=None)[0]
-        return M @ c - target * weight, c
+    y = target * weight
+    last: dict = {}
 
-    sol = scipy.optimize.least_squares(lambda x: inner(x)[0], numpy.log(q0), method="lm",
+    def inner(x):
+        if last.get("x") is None or not numpy.array_equal(last["x"], x):
+            B, dB = basis(numpy.exp(x))
+            last["x"], last["out"] = x.copy(), _projection(B * weight[:, None],
+                                                           dB * weight[:, None], y)
+        return last["out"]
+
+    sol = scipy.optimize.least_squares(lambda x: inner(x)[0], numpy.log(q0),
+                                       jac=lambda x: inner(x)[2], method="lm",
                                        xtol=1e-12, ftol=1e-12, max_nfev=4000)
-    r, c = inner(sol.x)
+    r, c, _ = inner(sol.x)
     q = numpy.exp(sol.x)
     order = numpy.argsort(q)
     return q[order], c[order], float(numpy.max(numpy.abs(r)))
@@ -318,7 +348,8 @@ def fit_third_order_response(omega: Any, response: Any, q0: Any) -> tuple[numpy.
 
     def basis(q):
         B = s[:, None] / (s[:, None] + q)
-        return numpy.concatenate([B.real, B.imag])
+        dB = -B * q / (s[:, None] + q)  # d/d(log q) of s/(s + q)
+        return numpy.concatenate([B.real, B.imag]), numpy.concatenate([dB.real, dB.imag])
 
     weight = numpy.tile(1 / numpy.abs(y), 2)
     q, c, err = _varpro(basis, numpy.concatenate([y.real, y.imag]), weight,
@@ -357,8 +388,12 @@ def fit_third_order_step(t: Any, current: Any, q0: Any) -> tuple[numpy.ndarray, 
     if not numpy.any(i != 0):
         raise ValueError("current must not be zero at every sample time")
     weight = numpy.full(t.size, 1 / numpy.max(numpy.abs(i)))
-    q, c, err = _varpro(lambda q: numpy.exp(-t[:, None] * q), i, weight,
-                        _check_q0(q0))
+
+    def basis(q):
+        E = numpy.exp(-t[:, None] * q)
+        return E, -t[:, None] * q * E  # and d/d(log q)
+
+    q, c, err = _varpro(basis, i, weight, _check_q0(q0))
     return _coefficients(q, c), err
 
 
@@ -456,14 +491,18 @@ def golubev(p: Parameters | None = None, box: Mapping[str, float] | None = None,
         "step": lambda m, q0: fit_third_order_step(tt, step_current(m, tt, n_terms_time), q0),
     }
     coefficients, kinds, owners, errors = [], [], [], []
-    for m in members:
-        q0 = -poles_zeros(m, 2)[0]
-        for signal in signals:
-            coef, err = fitters[signal](m, q0)
-            coefficients.append(coef)
-            kinds.append(signal)
-            owners.append(m)
-            errors.append(err)
+    # one BLAS thread: the fits' linear algebra is small (QR of (482, 3) matrices, 201-square
+    # eigenproblems), where OpenBLAS threads cost ~4x the CPU time of the work, and the fitted
+    # coefficients must not depend on the caller's thread count; process-wide for the call
+    with threadpoolctl.threadpool_limits(1, user_api="blas"):
+        for m in members:
+            q0 = -poles_zeros(m, 2)[0]
+            for signal in signals:
+                coef, err = fitters[signal](m, q0)
+                coefficients.append(coef)
+                kinds.append(signal)
+                owners.append(m)
+                errors.append(err)
     coefficients = numpy.array(coefficients)
     lo, hi = coefficients.min(axis=0), coefficients.max(axis=0)
     interval = IntervalTF.from_intervals(
