@@ -269,9 +269,61 @@ def test_third_order_fits_recover_a_third_order_system():
     assert numpy.allclose(coef, expected, rtol=1e-6) and err < 1e-8
 
 
+def _central_jacobian(f, x, step=1e-6):
+    """Central differences of ``f`` at ``x``, one column per parameter (the reference)."""
+    return numpy.stack([(f(x + step * e) - f(x - step * e)) / (2 * step)
+                        for e in numpy.eye(x.size)], axis=1)
+
+
+@pytest.mark.parametrize("signal", ["sine sweep", "step"])
+def test_variable_projection_jacobian_matches_finite_differences(signal):
+    # the Table 1 data of each Golubev signal, at poles away from the fit (nonzero residual,
+    # where the Golub-Pereyra term that Kaufman's approximation drops matters)
+    if signal == "sine sweep":
+        y = A.exact_response(P, I.GOLUBEV_OMEGA)
+        target, weight = numpy.r_[y.real, y.imag], numpy.tile(1 / numpy.abs(y), 2)
+        basis = lambda q: I._sweep_basis(I.GOLUBEV_OMEGA, q)  # noqa: E731
+    else:
+        target = A.step_current(P, I.GOLUBEV_TIME)
+        weight = numpy.full(target.size, 1 / target.max())
+        basis = lambda q: I._step_basis(I.GOLUBEV_TIME, q)  # noqa: E731
+
+    def projection(x):
+        B, dB = basis(numpy.exp(x))
+        return I._projection(B * weight[:, None], dB * weight[:, None], target * weight)
+
+    x = numpy.log([0.3, 20.0, 500.0])
+    r, c, J = projection(x)
+    reference = _central_jacobian(lambda x: projection(x)[0], x)
+    scale = numpy.max(numpy.abs(reference), axis=0)
+    assert numpy.max(numpy.abs(J - reference) / scale) < 1e-6
+    # the residual is the least-squares one (orthogonal to the basis) and c its solution
+    M = basis(numpy.exp(x))[0] * weight[:, None]
+    assert numpy.allclose(c, numpy.linalg.lstsq(M, target * weight, rcond=None)[0], rtol=1e-10)
+    assert numpy.max(numpy.abs(M.T @ r)) < 1e-12 * numpy.linalg.norm(M) * numpy.linalg.norm(r)
+    # Kaufman's approximation alone is measurably wrong here: the comparison can fail
+    Q = numpy.linalg.qr(M)[0]
+    dM = basis(numpy.exp(x))[1] * weight[:, None]
+    kaufman = (dM - Q @ (Q.T @ dM)) * c
+    assert numpy.max(numpy.abs(kaufman - reference) / scale) > 1e-3
+    # the bases' own derivatives with respect to log q
+    for k in range(3):
+        column = lambda xk: basis(numpy.exp(numpy.r_[x[:k], xk, x[k + 1:]]))[0][:, k]  # noqa: E731
+        assert numpy.allclose(basis(numpy.exp(x))[1][:, k],
+                              _central_jacobian(column, x[k:k + 1])[:, 0], rtol=1e-6, atol=1e-9)
+
+
 @pytest.fixture(scope="module")
 def golubev_result():
     return I.golubev(P)
+
+
+def test_golubev_does_not_depend_on_the_blas_thread_count(golubev_result):
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    with threadpoolctl.threadpool_limits(1):
+        single = I.golubev(P)
+    assert numpy.array_equal(single.coefficients, golubev_result.coefficients)
+    assert numpy.array_equal(single.errors, golubev_result.errors)
 
 
 def test_golubev_intervals_hull_every_fit(golubev_result):

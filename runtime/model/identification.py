@@ -298,7 +298,7 @@ def _varpro(basis, target: numpy.ndarray, weight: numpy.ndarray, q0: numpy.ndarr
     last: dict = {}
 
     def inner(x):
-        if last.get("x") is None or not numpy.array_equal(last["x"], x):
+        if "x" not in last or not numpy.array_equal(last["x"], x):  # fun, then jac at one x
             B, dB = basis(numpy.exp(x))
             last["x"], last["out"] = x.copy(), _projection(B * weight[:, None],
                                                            dB * weight[:, None], y)
@@ -311,6 +311,21 @@ def _varpro(basis, target: numpy.ndarray, weight: numpy.ndarray, q0: numpy.ndarr
     q = numpy.exp(sol.x)
     order = numpy.argsort(q)
     return q[order], c[order], float(numpy.max(numpy.abs(r)))
+
+
+def _sweep_basis(omega: numpy.ndarray, q: numpy.ndarray) -> tuple[numpy.ndarray, numpy.ndarray]:
+    """``s/(s + q_k)`` at ``s = j omega`` (real parts stacked over imaginary parts), and its
+    derivative with respect to ``log q_k``, ``-q_k s/(s + q_k)^2``; both (2 n, 3)."""
+    s = 1j * omega[:, None]
+    B = s / (s + q)
+    dB = -B * q / (s + q)
+    return numpy.concatenate([B.real, B.imag]), numpy.concatenate([dB.real, dB.imag])
+
+
+def _step_basis(t: numpy.ndarray, q: numpy.ndarray) -> tuple[numpy.ndarray, numpy.ndarray]:
+    """``exp(-q_k t)`` and its derivative with respect to ``log q_k``; both (n, 3)."""
+    E = numpy.exp(-t[:, None] * q)
+    return E, -t[:, None] * q * E
 
 
 def fit_third_order_response(omega: Any, response: Any, q0: Any) -> tuple[numpy.ndarray, float]:
@@ -344,16 +359,9 @@ def fit_third_order_response(omega: Any, response: Any, q0: Any) -> tuple[numpy.
     if numpy.any(y == 0):
         raise ValueError("response must be nonzero at every frequency (the fit is relative, "
                          "weighted by 1/|response|)")
-    s = 1j * w
-
-    def basis(q):
-        B = s[:, None] / (s[:, None] + q)
-        dB = -B * q / (s[:, None] + q)  # d/d(log q) of s/(s + q)
-        return numpy.concatenate([B.real, B.imag]), numpy.concatenate([dB.real, dB.imag])
-
     weight = numpy.tile(1 / numpy.abs(y), 2)
-    q, c, err = _varpro(basis, numpy.concatenate([y.real, y.imag]), weight,
-                        _check_q0(q0))
+    q, c, err = _varpro(lambda q: _sweep_basis(w, q), numpy.concatenate([y.real, y.imag]),
+                        weight, _check_q0(q0))
     return _coefficients(q, c), err
 
 
@@ -388,12 +396,7 @@ def fit_third_order_step(t: Any, current: Any, q0: Any) -> tuple[numpy.ndarray, 
     if not numpy.any(i != 0):
         raise ValueError("current must not be zero at every sample time")
     weight = numpy.full(t.size, 1 / numpy.max(numpy.abs(i)))
-
-    def basis(q):
-        E = numpy.exp(-t[:, None] * q)
-        return E, -t[:, None] * q * E  # and d/d(log q)
-
-    q, c, err = _varpro(basis, i, weight, _check_q0(q0))
+    q, c, err = _varpro(lambda q: _step_basis(t, q), i, weight, _check_q0(q0))
     return _coefficients(q, c), err
 
 

@@ -17,6 +17,7 @@ import math
 from typing import Any
 
 import numpy
+import threadpoolctl
 
 from trilayer.generated.errata import ERRATA
 from trilayer.runtime.model import fem
@@ -75,7 +76,10 @@ def numeric(p: Parameters | None = None, **admittance_options: Any) -> list[dict
         one record per finding (module docstring).
     """
     p = paper() if p is None else check_parameters(p)
-    findings = admittance_findings(p, **admittance_options) + mechanics_findings(p)
+    # one BLAS thread: the findings' linear algebra is small (FEM eigenproblems of a few dozen
+    # unknowns, the identification fits), where threads only add CPU time; process-wide
+    with threadpoolctl.threadpool_limits(1, user_api="blas"):
+        findings = admittance_findings(p, **admittance_options) + mechanics_findings(p)
     return [_record(entry, "numeric") for entry in findings]
 
 
