@@ -6,6 +6,12 @@ first and whose batch axes (the broadcast shape of the arguments) come last. Com
 subexpressions are shared through ``sympy.cse(order="canonical")`` and printed with sympy's
 NumPy printer, so the output is byte-identical for any ``PYTHONHASHSEED``.
 
+A function whose entries are all polynomials in its arguments (the element matrices: exact
+multiples of a few monomials such as ``length**2*rho_a``) is emitted as a coefficient matrix, one
+row per entry and one column per monomial, times the stack of monomials: one matrix product per
+cache-sized block of the batch, written straight into the output (each output entry is written to
+memory once, and the few monomial rows of a block stay in cache).
+
 ``trilayer derive`` writes the files into a temporary folder and swaps it in whole; ``trilayer
 derive --check`` compares them with the files on disk and prints a unified diff.
 """
@@ -147,8 +153,7 @@ class _Printer(NumPyPrinter):
         return super()._print_Pow(expr, rational=rational)
 
 
-def _render_function(fn: Function) -> str:
-    printer = _Printer()  # exact rationals print as p/q literals
+def _signature_and_docstring(fn: Function) -> list[str]:
     args = ", ".join(f"{a.name}: ArrayLike" for a in fn.arguments)
     returns = ("numpy.ndarray" if len(fn.outputs) == 1
                else f"tuple[{', '.join('numpy.ndarray' for _ in fn.outputs)}]")
@@ -171,7 +176,21 @@ def _render_function(fn: Function) -> str:
                       for kind in ("positive", "nonnegative")
                       if any(a.domain == kind for a in fn.arguments))
     lines.append(f'    ({targets}), batch = broadcast_arguments("{fn.name}", dict({kwargs}){domains})')
+    return lines
 
+
+def _allocations(fn: Function) -> list[str]:
+    lines = []
+    for out in fn.outputs:
+        dtype = ", dtype=complex" if out.complex else ""
+        lines.append(f"    {out.name} = numpy.empty({out.shape!r} + batch{dtype})")
+    return lines
+
+
+def _render_direct(fn: Function) -> str:
+    """Common subexpressions as temporaries, then each entry assigned from its expression."""
+    printer = _Printer()  # exact rationals print as p/q literals
+    lines = _signature_and_docstring(fn)
     entries = [(out, index, expr) for out in fn.outputs for index, expr in out.entries()]
     replacements, reduced = sympy.cse([e for _, _, e in entries], order="canonical",
                                       symbols=sympy.numbered_symbols("t"))
@@ -179,9 +198,7 @@ def _render_function(fn: Function) -> str:
         lines.append("    # Intermediate terms (common subexpressions)")
         lines += [f"    {name} = {printer.doprint(value)}" for name, value in replacements]
     lines.append("    # Outputs")
-    for out in fn.outputs:
-        dtype = ", dtype=complex" if out.complex else ""
-        lines.append(f"    {out.name} = numpy.empty({out.shape!r} + batch{dtype})")
+    lines += _allocations(fn)
     for (out, index, _), expr in zip(entries, reduced):
         where = f"[{', '.join(map(str, index))}]" if index else "[...]"
         lines.append(f"    {out.name}{where} = {printer.doprint(expr)}")
@@ -189,12 +206,136 @@ def _render_function(fn: Function) -> str:
     return "\n".join(lines) + "\n"
 
 
+@dataclass(frozen=True)
+class _Polynomial:
+    """Entries of a function as ``coefficients @ monomials``: exact rationals, sorted monomials."""
+
+    monomials: tuple[sympy.Expr, ...]
+    coefficients: dict[str, tuple[tuple[sympy.Rational, ...], ...]]  #: output name -> one row per entry
+
+
+def _monomial_powers(term: sympy.Expr, arguments: set[sympy.Symbol]) -> dict[sympy.Symbol, int] | None:
+    """``{argument: integer exponent}`` of a product of argument powers, None for anything else."""
+    powers = term.as_powers_dict() if term != 1 else {}
+    if all(base in arguments and exp.is_Integer for base, exp in powers.items()):
+        return {base: int(exp) for base, exp in powers.items()}
+    return None
+
+
+def _polynomial(fn: Function) -> _Polynomial | None:
+    """The coefficient-matrix form of ``fn``, or None when it does not pay or does not apply.
+
+    It applies when every output is real and every entry is a sum of rational multiples of
+    monomials (integer powers of the arguments, negative ones included); it pays when there are
+    several entries and at least one monomial is not a constant.
+    """
+    arguments = {a.symbol for a in fn.arguments}
+    rows: dict[str, list[dict[sympy.Expr, sympy.Rational]]] = {}
+    for out in fn.outputs:
+        if out.complex:
+            return None
+        rows[out.name] = []
+        for _, expr in out.entries():
+            row: dict[sympy.Expr, sympy.Rational] = {}
+            for term in sympy.Add.make_args(sympy.expand(expr)):
+                coefficient, monomial = term.as_coeff_Mul()
+                if not coefficient.is_Rational or _monomial_powers(monomial, arguments) is None:
+                    return None
+                if coefficient != 0:
+                    row[monomial] = row.get(monomial, sympy.Integer(0)) + coefficient
+            rows[out.name].append(row)
+    monomials = sorted({m for out_rows in rows.values() for row in out_rows for m in row},
+                       key=lambda m: (sum(map(abs, _monomial_powers(m, arguments).values())),
+                                      sympy.default_sort_key(m)))
+    if sum(map(len, rows.values())) < 2 or all(m == 1 for m in monomials):
+        return None
+    return _Polynomial(tuple(monomials), {
+        name: tuple(tuple(row.get(m, sympy.Integer(0)) for m in monomials) for row in out_rows)
+        for name, out_rows in rows.items()})
+
+
+def _monomial_chain(monomials: tuple[sympy.Expr, ...], arguments: set[sympy.Symbol]) -> list[str]:
+    """Right-hand sides of ``terms[k] = ...``: each monomial from an earlier one and one argument."""
+    printer = _Printer()
+    made: list[dict[sympy.Symbol, int]] = []
+    lines = []
+    for k, monomial in enumerate(monomials):
+        powers = _monomial_powers(monomial, arguments)
+        source = None
+        for j in reversed(range(k)):  # the highest-degree earlier monomial one step away
+            rest = {s: powers.get(s, 0) - made[j].get(s, 0) for s in powers.keys() | made[j].keys()}
+            rest = {s: e for s, e in rest.items() if e}
+            if len(rest) == 1 and abs(next(iter(rest.values()))) == 1 and made[j]:
+                (symbol, exponent), = rest.items()
+                source = f"terms[{j}]{'*' if exponent > 0 else '/'}{symbol.name}"
+                break
+        made.append(powers)
+        lines.append(source or printer.doprint(monomial))
+    return lines
+
+
+def _coefficients_name(fn: Function, out: Output) -> str:
+    return f"_COEFFICIENTS_{fn.name.upper()}" + (f"_{out.name.upper()}" if len(fn.outputs) > 1 else "")
+
+
+def _render_coefficients(fn: Function, poly: _Polynomial) -> str:
+    printer = _Printer()
+    monomials = ", ".join(f"``{sympy.sstr(m)}``" for m in poly.monomials)
+    blocks = []
+    for out in fn.outputs:
+        where = f"``{out.name}[{', '.join('ijk'[:len(out.shape)])}]``" if out.shape else f"``{out.name}``"
+        lines = [f"#: :func:`{fn.name}`: {where} (row-major) is its row of this matrix times the monomials",
+                 f"#: [{monomials}]."]
+        lines.append(f"{_coefficients_name(fn, out)} = numpy.array([")
+        for (index, _), row in zip(out.entries(), poly.coefficients[out.name]):
+            entry = f"{out.name}[{', '.join(map(str, index))}]" if index else out.name
+            lines.append(f"    [{', '.join(printer.doprint(c) for c in row)}],  # {entry}")
+        lines.append("], dtype=float)")
+        blocks.append("\n".join(lines) + "\n")
+    return "\n\n".join(blocks)
+
+
+def _render_polynomial(fn: Function, poly: _Polynomial) -> str:
+    """Monomials of each block of the batch, then one matrix product per output and block."""
+    lines = _signature_and_docstring(fn)
+    lines.append("    # Outputs")
+    lines += _allocations(fn)
+    names = [a.name for a in fn.arguments]
+    targets = ", ".join(names) + ("," if len(names) == 1 else "")
+    blocks = ", ".join(f"{out.name}_block" for out in fn.outputs) + ("," if len(fn.outputs) == 1 else "")
+    outputs = ", ".join(out.name for out in fn.outputs) + ("," if len(fn.outputs) == 1 else "")
+    lines += ["    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as",
+              "    # its exact combination of them: one matrix product per block, straight into the output.",
+              f"    for ({targets}), ({blocks}), terms in batch_blocks(({targets}), ({outputs}), batch, "
+              f"{len(poly.monomials)}):"]
+    arguments = {a.symbol for a in fn.arguments}
+    lines += [f"        terms[{k}] = {rhs}" for k, rhs in enumerate(_monomial_chain(poly.monomials, arguments))]
+    for out in fn.outputs:
+        lines.append(f'        numpy.matmul({_coefficients_name(fn, out)}, finite_terms("{fn.name}", terms), '
+                     f"out={out.name}_block)")
+    lines.append(f"    return {', '.join(out.name for out in fn.outputs)}")
+    return "\n".join(lines) + "\n"
+
+
+def _render_function(fn: Function) -> str:
+    poly = _polynomial(fn)
+    if poly is None:
+        return _render_direct(fn)
+    return _render_coefficients(fn, poly) + "\n\n" + _render_polynomial(fn, poly)
+
+
+def _support_names(module: Module) -> str:
+    if any(_polynomial(fn) is not None for fn in module.functions):
+        return "batch_blocks, broadcast_arguments, finite_terms"
+    return "broadcast_arguments"
+
+
 def _render_module(module: Module) -> str:
     parts = [HEADER.format(source=f"{module.source}.py")
              + f'"""{module.summary.strip()}\n"""\n']
     if module.functions:
         parts.append("import numpy\nfrom numpy.typing import ArrayLike\n\n"
-                     "from ._support import broadcast_arguments\n")
+                     f"from ._support import {_support_names(module)}\n")
     names = [fn.name for fn in module.functions] + [name for name, _, _ in module.data]
     parts.append(f"__all__ = {names!r}\n")
     parts += [_render_function(fn) for fn in module.functions]
@@ -206,12 +347,17 @@ def _render_module(module: Module) -> str:
 
 
 SUPPORT = '''\
-"""Argument handling shared by the generated functions."""
+"""Argument handling and batch blocks shared by the generated functions."""
 
-from collections.abc import Mapping
+import math
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy
 from numpy.typing import ArrayLike
+
+#: Batch elements per block of :func:`batch_blocks`: a block's few monomial rows (128 KiB each)
+#: stay in a core's cache while the block's outputs are written.
+BLOCK = 16384
 
 
 def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], positive: tuple[str, ...] = (),
@@ -257,6 +403,39 @@ def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], posit
         raise ValueError(f"{function}: argument shapes do not broadcast together: {shapes}; "
                          "the batch axes of all arguments must be broadcast-compatible") from None
     return arrays, batch
+
+
+def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.ndarray], batch: tuple[int, ...],
+                 n_terms: int) -> Iterator[tuple[list[numpy.ndarray], tuple[numpy.ndarray, ...], numpy.ndarray]]:
+    """Walk the flattened batch in blocks of :data:`BLOCK` elements.
+
+    Yields, per block, the arguments (0-d for a single value, else their slice of the flattened
+    batch), the outputs as ``(entries, block)`` views (an output of shape ``(*shape, *batch)``,
+    freshly allocated, seen as ``(prod(shape), prod(batch))``) and an uninitialised
+    ``(n_terms, block)`` array for the block's monomials, reused from block to block.
+    """
+    total = math.prod(batch)
+    flat = [a.reshape(()) if a.size == 1 else numpy.broadcast_to(a, batch).reshape(total) for a in arguments]
+    rows = [out.reshape(math.prod(out.shape[:out.ndim - len(batch)]), total) for out in outputs]
+    terms = numpy.empty((n_terms, min(total, BLOCK)))
+    for start in range(0, total, BLOCK):
+        stop = min(start + BLOCK, total)
+        yield ([a if a.ndim == 0 else a[start:stop] for a in flat], tuple(r[:, start:stop] for r in rows),
+               terms[:, :stop - start])
+
+
+def finite_terms(function: str, terms: numpy.ndarray) -> numpy.ndarray:
+    """``terms`` if every monomial is finite (a zero coefficient times ``inf`` would be NaN).
+
+    Raises
+    ------
+    ValueError
+        If the arguments, finite themselves, make a monomial overflow float64.
+    """
+    if not numpy.isfinite(terms).all():
+        raise ValueError(f"{function}: the arguments make a term of the result overflow float64 "
+                         f"(a monomial is {float(terms[~numpy.isfinite(terms)][0])!r})")
+    return terms
 '''
 
 

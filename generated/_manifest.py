@@ -4,11 +4,11 @@
 """Provenance of ``generated/``: the sympy that emitted it and what it was emitted from."""
 
 SYMPY_VERSION = '1.14.0'
-DERIVE_SOURCES_SHA256 = 'feb18101d20d188678f62922fcce5b8226090d74de8f6ab68c331ab505134734'
+DERIVE_SOURCES_SHA256 = '90c38b8b7d51bfff3908161eed5a772ac62d851541476cd1f22d4f6a98415e23'
 FILES_SHA256 = {'__init__.py': '4499bd0924935d6653ffac151926a501bf177a3bd3668a28a79565f097a7cfe1',
- '_support.py': '92ca04a1a12b5ccae69648923fc5f3fe943b80c3ea0c163ad188927ff16a546e',
+ '_support.py': '8fcb1a2ca232cd84f32e0bcc7e62342298f55896a6caf53f14c77845d00d5283',
  'admittance_series.py': '9394e5a9cc1145e796daa441e8ad0ffe1282a92c32b2427bcd74772cdb7234db',
- 'beam_element.py': 'bcfd1ab207ed50c3860021d6028e0b6b0dce36422876eef3ff483064afa07d04',
+ 'beam_element.py': '0c66f6db99975f701d75471bbc672b5e4b2ac7bcd20750e555a9e03bcee88392',
  'beam_exact.py': 'cc9aecfcacb185f7baf35b4a0f2585fe7c13d1c573d16c00536f006f7db0d931',
  'coupling.py': '0da994d3d7c7e324f3caf8b7fe749a944526e7189da3cb17caf89f6b8175d2ef',
  'errata.py': '9b2e3ae9c2f42d057c90c1f6cc801d252b0b2cda34c5c489d5a7bc2d638ef93d'}

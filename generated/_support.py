@@ -2,12 +2,17 @@
 # Do NOT edit by hand: change the derivation, then regenerate with `trilayer derive`
 # (or `python -m trilayer.derive`); `trilayer derive --check` verifies this file.
 
-"""Argument handling shared by the generated functions."""
+"""Argument handling and batch blocks shared by the generated functions."""
 
-from collections.abc import Mapping
+import math
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy
 from numpy.typing import ArrayLike
+
+#: Batch elements per block of :func:`batch_blocks`: a block's few monomial rows (128 KiB each)
+#: stay in a core's cache while the block's outputs are written.
+BLOCK = 16384
 
 
 def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], positive: tuple[str, ...] = (),
@@ -53,3 +58,36 @@ def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], posit
         raise ValueError(f"{function}: argument shapes do not broadcast together: {shapes}; "
                          "the batch axes of all arguments must be broadcast-compatible") from None
     return arrays, batch
+
+
+def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.ndarray], batch: tuple[int, ...],
+                 n_terms: int) -> Iterator[tuple[list[numpy.ndarray], tuple[numpy.ndarray, ...], numpy.ndarray]]:
+    """Walk the flattened batch in blocks of :data:`BLOCK` elements.
+
+    Yields, per block, the arguments (0-d for a single value, else their slice of the flattened
+    batch), the outputs as ``(entries, block)`` views (an output of shape ``(*shape, *batch)``,
+    freshly allocated, seen as ``(prod(shape), prod(batch))``) and an uninitialised
+    ``(n_terms, block)`` array for the block's monomials, reused from block to block.
+    """
+    total = math.prod(batch)
+    flat = [a.reshape(()) if a.size == 1 else numpy.broadcast_to(a, batch).reshape(total) for a in arguments]
+    rows = [out.reshape(math.prod(out.shape[:out.ndim - len(batch)]), total) for out in outputs]
+    terms = numpy.empty((n_terms, min(total, BLOCK)))
+    for start in range(0, total, BLOCK):
+        stop = min(start + BLOCK, total)
+        yield ([a if a.ndim == 0 else a[start:stop] for a in flat], tuple(r[:, start:stop] for r in rows),
+               terms[:, :stop - start])
+
+
+def finite_terms(function: str, terms: numpy.ndarray) -> numpy.ndarray:
+    """``terms`` if every monomial is finite (a zero coefficient times ``inf`` would be NaN).
+
+    Raises
+    ------
+    ValueError
+        If the arguments, finite themselves, make a monomial overflow float64.
+    """
+    if not numpy.isfinite(terms).all():
+        raise ValueError(f"{function}: the arguments make a term of the result overflow float64 "
+                         f"(a monomial is {float(terms[~numpy.isfinite(terms)][0])!r})")
+    return terms

@@ -22,7 +22,7 @@ printed Eq. (23)-(24) integrate ``N'`` instead (see :mod:`trilayer.derive.errata
 import numpy
 from numpy.typing import ArrayLike
 
-from ._support import broadcast_arguments
+from ._support import batch_blocks, broadcast_arguments, finite_terms
 
 
 __all__ = ['flexural_rigidity', 'mass_per_length', 'shape_functions', 'element_mass', 'element_stiffness', 'tip_mass_matrix', 'moment_load']
@@ -91,6 +91,16 @@ def mass_per_length(h_ppy: ArrayLike, h_pvdf: ArrayLike, rho_ppy: ArrayLike, rho
     return rho_a
 
 
+#: :func:`shape_functions`: ``N[i]`` (row-major) is its row of this matrix times the monomials
+#: [``1``, ``x``, ``x**2/length``, ``x**2/length**2``, ``x**3/length**2``, ``x**3/length**3``].
+_COEFFICIENTS_SHAPE_FUNCTIONS = numpy.array([
+    [1, 0, 0, -3, 0, 2],  # N[0]
+    [0, 1, -2, 0, 1, 0],  # N[1]
+    [0, 0, 0, 3, 0, -2],  # N[2]
+    [0, 0, -1, 0, 1, 0],  # N[3]
+], dtype=float)
+
+
 def shape_functions(length: ArrayLike, x: ArrayLike) -> numpy.ndarray:
     """Hermite cubic shape functions ``N(x)`` of an element (Eq. 17).
 
@@ -111,20 +121,41 @@ def shape_functions(length: ArrayLike, x: ArrayLike) -> numpy.ndarray:
     ``batch`` is the broadcast shape of the arguments.
     """
     (length, x), batch = broadcast_arguments("shape_functions", dict(length=length, x=x), positive=('length',))
-    # Intermediate terms (common subexpressions)
-    t0 = (x*x*x)
-    t1 = 2*t0/(length*length*length)
-    t2 = (1/(length*length))
-    t3 = (x*x)
-    t4 = 3*t2*t3
-    t5 = t3/length
     # Outputs
     N = numpy.empty((4,) + batch)
-    N[0] = t1 - t4 + 1
-    N[1] = t0*t2 - 2*t5 + x
-    N[2] = -t1 + t4
-    N[3] = t0*t2 - t5
+    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
+    # its exact combination of them: one matrix product per block, straight into the output.
+    for (length, x), (N_block,), terms in batch_blocks((length, x), (N,), batch, 6):
+        terms[0] = 1
+        terms[1] = x
+        terms[2] = (x*x)/length
+        terms[3] = terms[2]/length
+        terms[4] = terms[3]*x
+        terms[5] = terms[4]/length
+        numpy.matmul(_COEFFICIENTS_SHAPE_FUNCTIONS, finite_terms("shape_functions", terms), out=N_block)
     return N
+
+
+#: :func:`element_mass`: ``mass[i, j]`` (row-major) is its row of this matrix times the monomials
+#: [``length*rho_a``, ``length**2*rho_a``, ``length**3*rho_a``].
+_COEFFICIENTS_ELEMENT_MASS = numpy.array([
+    [13/35, 0, 0],  # mass[0, 0]
+    [0, 11/210, 0],  # mass[0, 1]
+    [9/70, 0, 0],  # mass[0, 2]
+    [0, -13/420, 0],  # mass[0, 3]
+    [0, 11/210, 0],  # mass[1, 0]
+    [0, 0, 1/105],  # mass[1, 1]
+    [0, 13/420, 0],  # mass[1, 2]
+    [0, 0, -1/140],  # mass[1, 3]
+    [9/70, 0, 0],  # mass[2, 0]
+    [0, 13/420, 0],  # mass[2, 1]
+    [13/35, 0, 0],  # mass[2, 2]
+    [0, -11/210, 0],  # mass[2, 3]
+    [0, -13/420, 0],  # mass[3, 0]
+    [0, 0, -1/140],  # mass[3, 1]
+    [0, -11/210, 0],  # mass[3, 2]
+    [0, 0, 1/105],  # mass[3, 3]
+], dtype=float)
 
 
 def element_mass(length: ArrayLike, rho_a: ArrayLike) -> numpy.ndarray:
@@ -147,37 +178,38 @@ def element_mass(length: ArrayLike, rho_a: ArrayLike) -> numpy.ndarray:
     ``batch`` is the broadcast shape of the arguments.
     """
     (length, rho_a), batch = broadcast_arguments("element_mass", dict(length=length, rho_a=rho_a), positive=('length', 'rho_a'))
-    # Intermediate terms (common subexpressions)
-    t0 = length*rho_a
-    t1 = (13/35)*t0
-    t2 = (length*length)*rho_a
-    t3 = (11/210)*t2
-    t4 = (9/70)*t0
-    t5 = (13/420)*t2
-    t6 = -t5
-    t7 = (length*length*length)*rho_a
-    t8 = (1/105)*t7
-    t9 = -1/140*t7
-    t10 = -t3
     # Outputs
     mass = numpy.empty((4, 4) + batch)
-    mass[0, 0] = t1
-    mass[0, 1] = t3
-    mass[0, 2] = t4
-    mass[0, 3] = t6
-    mass[1, 0] = t3
-    mass[1, 1] = t8
-    mass[1, 2] = t5
-    mass[1, 3] = t9
-    mass[2, 0] = t4
-    mass[2, 1] = t5
-    mass[2, 2] = t1
-    mass[2, 3] = t10
-    mass[3, 0] = t6
-    mass[3, 1] = t9
-    mass[3, 2] = t10
-    mass[3, 3] = t8
+    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
+    # its exact combination of them: one matrix product per block, straight into the output.
+    for (length, rho_a), (mass_block,), terms in batch_blocks((length, rho_a), (mass,), batch, 3):
+        terms[0] = length*rho_a
+        terms[1] = terms[0]*length
+        terms[2] = terms[1]*length
+        numpy.matmul(_COEFFICIENTS_ELEMENT_MASS, finite_terms("element_mass", terms), out=mass_block)
     return mass
+
+
+#: :func:`element_stiffness`: ``stiffness[i, j]`` (row-major) is its row of this matrix times the monomials
+#: [``EI/length``, ``EI/length**2``, ``EI/length**3``].
+_COEFFICIENTS_ELEMENT_STIFFNESS = numpy.array([
+    [0, 0, 12],  # stiffness[0, 0]
+    [0, 6, 0],  # stiffness[0, 1]
+    [0, 0, -12],  # stiffness[0, 2]
+    [0, 6, 0],  # stiffness[0, 3]
+    [0, 6, 0],  # stiffness[1, 0]
+    [4, 0, 0],  # stiffness[1, 1]
+    [0, -6, 0],  # stiffness[1, 2]
+    [2, 0, 0],  # stiffness[1, 3]
+    [0, 0, -12],  # stiffness[2, 0]
+    [0, -6, 0],  # stiffness[2, 1]
+    [0, 0, 12],  # stiffness[2, 2]
+    [0, -6, 0],  # stiffness[2, 3]
+    [0, 6, 0],  # stiffness[3, 0]
+    [2, 0, 0],  # stiffness[3, 1]
+    [0, -6, 0],  # stiffness[3, 2]
+    [4, 0, 0],  # stiffness[3, 3]
+], dtype=float)
 
 
 def element_stiffness(EI: ArrayLike, length: ArrayLike) -> numpy.ndarray:
@@ -200,33 +232,38 @@ def element_stiffness(EI: ArrayLike, length: ArrayLike) -> numpy.ndarray:
     ``batch`` is the broadcast shape of the arguments.
     """
     (EI, length), batch = broadcast_arguments("element_stiffness", dict(EI=EI, length=length), positive=('EI', 'length'))
-    # Intermediate terms (common subexpressions)
-    t0 = 12*EI/(length*length*length)
-    t1 = 6*EI/(length*length)
-    t2 = -t0
-    t3 = EI/length
-    t4 = 4*t3
-    t5 = -t1
-    t6 = 2*t3
     # Outputs
     stiffness = numpy.empty((4, 4) + batch)
-    stiffness[0, 0] = t0
-    stiffness[0, 1] = t1
-    stiffness[0, 2] = t2
-    stiffness[0, 3] = t1
-    stiffness[1, 0] = t1
-    stiffness[1, 1] = t4
-    stiffness[1, 2] = t5
-    stiffness[1, 3] = t6
-    stiffness[2, 0] = t2
-    stiffness[2, 1] = t5
-    stiffness[2, 2] = t0
-    stiffness[2, 3] = t5
-    stiffness[3, 0] = t1
-    stiffness[3, 1] = t6
-    stiffness[3, 2] = t5
-    stiffness[3, 3] = t4
+    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
+    # its exact combination of them: one matrix product per block, straight into the output.
+    for (EI, length), (stiffness_block,), terms in batch_blocks((EI, length), (stiffness,), batch, 3):
+        terms[0] = EI/length
+        terms[1] = terms[0]/length
+        terms[2] = terms[1]/length
+        numpy.matmul(_COEFFICIENTS_ELEMENT_STIFFNESS, finite_terms("element_stiffness", terms), out=stiffness_block)
     return stiffness
+
+
+#: :func:`tip_mass_matrix`: ``mass[i, j]`` (row-major) is its row of this matrix times the monomials
+#: [``tip_mass``].
+_COEFFICIENTS_TIP_MASS_MATRIX = numpy.array([
+    [0],  # mass[0, 0]
+    [0],  # mass[0, 1]
+    [0],  # mass[0, 2]
+    [0],  # mass[0, 3]
+    [0],  # mass[1, 0]
+    [0],  # mass[1, 1]
+    [0],  # mass[1, 2]
+    [0],  # mass[1, 3]
+    [0],  # mass[2, 0]
+    [0],  # mass[2, 1]
+    [1],  # mass[2, 2]
+    [0],  # mass[2, 3]
+    [0],  # mass[3, 0]
+    [0],  # mass[3, 1]
+    [0],  # mass[3, 2]
+    [0],  # mass[3, 3]
+], dtype=float)
 
 
 def tip_mass_matrix(length: ArrayLike, tip_mass: ArrayLike) -> numpy.ndarray:
@@ -249,22 +286,11 @@ def tip_mass_matrix(length: ArrayLike, tip_mass: ArrayLike) -> numpy.ndarray:
     (length, tip_mass), batch = broadcast_arguments("tip_mass_matrix", dict(length=length, tip_mass=tip_mass), positive=('length',), nonnegative=('tip_mass',))
     # Outputs
     mass = numpy.empty((4, 4) + batch)
-    mass[0, 0] = 0
-    mass[0, 1] = 0
-    mass[0, 2] = 0
-    mass[0, 3] = 0
-    mass[1, 0] = 0
-    mass[1, 1] = 0
-    mass[1, 2] = 0
-    mass[1, 3] = 0
-    mass[2, 0] = 0
-    mass[2, 1] = 0
-    mass[2, 2] = tip_mass
-    mass[2, 3] = 0
-    mass[3, 0] = 0
-    mass[3, 1] = 0
-    mass[3, 2] = 0
-    mass[3, 3] = 0
+    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
+    # its exact combination of them: one matrix product per block, straight into the output.
+    for (length, tip_mass), (mass_block,), terms in batch_blocks((length, tip_mass), (mass,), batch, 1):
+        terms[0] = tip_mass
+        numpy.matmul(_COEFFICIENTS_TIP_MASS_MATRIX, finite_terms("tip_mass_matrix", terms), out=mass_block)
     return mass
 
 
