@@ -255,22 +255,29 @@ def _polynomial(fn: Function) -> _Polynomial | None:
 
 
 def _monomial_chain(monomials: tuple[sympy.Expr, ...], arguments: set[sympy.Symbol]) -> list[str]:
-    """Right-hand sides of ``terms[k] = ...``: each monomial from an earlier one and one argument."""
+    """Statements filling ``terms[k]``: each monomial, where it can, from an earlier one times or
+    over one argument, written in place (``numpy.multiply(terms[j], x, out=terms[k])``)."""
     printer = _Printer()
     made: list[dict[sympy.Symbol, int]] = []
     lines = []
     for k, monomial in enumerate(monomials):
         powers = _monomial_powers(monomial, arguments)
-        source = None
+        line = f"terms[{k}] = {printer.doprint(monomial)}"
         for j in reversed(range(k)):  # the highest-degree earlier monomial one step away
             rest = {s: powers.get(s, 0) - made[j].get(s, 0) for s in powers.keys() | made[j].keys()}
             rest = {s: e for s, e in rest.items() if e}
             if len(rest) == 1 and abs(next(iter(rest.values()))) == 1 and made[j]:
                 (symbol, exponent), = rest.items()
-                source = f"terms[{j}]{'*' if exponent > 0 else '/'}{symbol.name}"
+                line = f"numpy.{'multiply' if exponent > 0 else 'divide'}(terms[{j}], {symbol.name}, out=terms[{k}])"
                 break
+        else:
+            if isinstance(monomial, sympy.Mul) and len(monomial.args) == 2 and all(
+                    a in arguments or (a.is_Pow and a.exp == -1 and a.base in arguments) for a in monomial.args):
+                a, b = sorted(monomial.args, key=lambda a: a.is_Pow)  # x*y or x/y: one ufunc in place
+                line = (f"numpy.multiply({a.name}, {b.name}, out=terms[{k}])" if not b.is_Pow
+                        else f"numpy.divide({a.name}, {b.base.name}, out=terms[{k}])")
         made.append(powers)
-        lines.append(source or printer.doprint(monomial))
+        lines.append(line)
     return lines
 
 
@@ -306,13 +313,13 @@ def _render_polynomial(fn: Function, poly: _Polynomial) -> str:
     outputs = ", ".join(out.name for out in fn.outputs) + ("," if len(fn.outputs) == 1 else "")
     lines += ["    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as",
               "    # its exact combination of them: one matrix product per block, straight into the output.",
-              f"    for ({targets}), ({blocks}), terms in batch_blocks(({targets}), ({outputs}), batch, "
+              f'    with float_errors_raise("{fn.name}"):',
+              f"        for ({targets}), ({blocks}), terms in batch_blocks(({targets}), ({outputs}), batch, "
               f"{len(poly.monomials)}):"]
     arguments = {a.symbol for a in fn.arguments}
-    lines += [f"        terms[{k}] = {rhs}" for k, rhs in enumerate(_monomial_chain(poly.monomials, arguments))]
+    lines += [f"            {line}" for line in _monomial_chain(poly.monomials, arguments)]
     for out in fn.outputs:
-        lines.append(f'        numpy.matmul({_coefficients_name(fn, out)}, finite_terms("{fn.name}", terms), '
-                     f"out={out.name}_block)")
+        lines.append(f"            numpy.matmul({_coefficients_name(fn, out)}, terms, out={out.name}_block)")
     lines.append(f"    return {', '.join(out.name for out in fn.outputs)}")
     return "\n".join(lines) + "\n"
 
@@ -326,7 +333,7 @@ def _render_function(fn: Function) -> str:
 
 def _support_names(module: Module) -> str:
     if any(_polynomial(fn) is not None for fn in module.functions):
-        return "batch_blocks, broadcast_arguments, finite_terms"
+        return "batch_blocks, broadcast_arguments, float_errors_raise"
     return "broadcast_arguments"
 
 
@@ -349,6 +356,7 @@ def _render_module(module: Module) -> str:
 SUPPORT = '''\
 """Argument handling and batch blocks shared by the generated functions."""
 
+import contextlib
 import math
 from collections.abc import Iterator, Mapping, Sequence
 
@@ -424,18 +432,24 @@ def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.nda
                terms[:, :stop - start])
 
 
-def finite_terms(function: str, terms: numpy.ndarray) -> numpy.ndarray:
-    """``terms`` if every monomial is finite (a zero coefficient times ``inf`` would be NaN).
+@contextlib.contextmanager
+def float_errors_raise(function: str) -> Iterator[None]:
+    """Inside: a float64 overflow, division by zero or invalid operation raises ``ValueError``.
+
+    The arguments are finite and in their domain, but a monomial can still overflow (and a zero
+    coefficient times ``inf`` would give NaN); numpy checks its floating-point flags after every
+    operation anyway, so this costs nothing per element.
 
     Raises
     ------
     ValueError
-        If the arguments, finite themselves, make a monomial overflow float64.
+        If such an operation happens inside the block, naming ``function``.
     """
-    if not numpy.isfinite(terms).all():
-        raise ValueError(f"{function}: the arguments make a term of the result overflow float64 "
-                         f"(a monomial is {float(terms[~numpy.isfinite(terms)][0])!r})")
-    return terms
+    try:
+        with numpy.errstate(over="raise", divide="raise", invalid="raise"):
+            yield
+    except FloatingPointError as error:
+        raise ValueError(f"{function}: the arguments make a term of the result leave float64 ({error})") from None
 '''
 
 

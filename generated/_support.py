@@ -4,6 +4,7 @@
 
 """Argument handling and batch blocks shared by the generated functions."""
 
+import contextlib
 import math
 from collections.abc import Iterator, Mapping, Sequence
 
@@ -79,15 +80,21 @@ def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.nda
                terms[:, :stop - start])
 
 
-def finite_terms(function: str, terms: numpy.ndarray) -> numpy.ndarray:
-    """``terms`` if every monomial is finite (a zero coefficient times ``inf`` would be NaN).
+@contextlib.contextmanager
+def float_errors_raise(function: str) -> Iterator[None]:
+    """Inside: a float64 overflow, division by zero or invalid operation raises ``ValueError``.
+
+    The arguments are finite and in their domain, but a monomial can still overflow (and a zero
+    coefficient times ``inf`` would give NaN); numpy checks its floating-point flags after every
+    operation anyway, so this costs nothing per element.
 
     Raises
     ------
     ValueError
-        If the arguments, finite themselves, make a monomial overflow float64.
+        If such an operation happens inside the block, naming ``function``.
     """
-    if not numpy.isfinite(terms).all():
-        raise ValueError(f"{function}: the arguments make a term of the result overflow float64 "
-                         f"(a monomial is {float(terms[~numpy.isfinite(terms)][0])!r})")
-    return terms
+    try:
+        with numpy.errstate(over="raise", divide="raise", invalid="raise"):
+            yield
+    except FloatingPointError as error:
+        raise ValueError(f"{function}: the arguments make a term of the result leave float64 ({error})") from None

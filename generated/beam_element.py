@@ -22,7 +22,7 @@ printed Eq. (23)-(24) integrate ``N'`` instead (see :mod:`trilayer.derive.errata
 import numpy
 from numpy.typing import ArrayLike
 
-from ._support import batch_blocks, broadcast_arguments, finite_terms
+from ._support import batch_blocks, broadcast_arguments, float_errors_raise
 
 
 __all__ = ['flexural_rigidity', 'mass_per_length', 'shape_functions', 'element_mass', 'element_stiffness', 'tip_mass_matrix', 'moment_load']
@@ -125,14 +125,15 @@ def shape_functions(length: ArrayLike, x: ArrayLike) -> numpy.ndarray:
     N = numpy.empty((4,) + batch)
     # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
     # its exact combination of them: one matrix product per block, straight into the output.
-    for (length, x), (N_block,), terms in batch_blocks((length, x), (N,), batch, 6):
-        terms[0] = 1
-        terms[1] = x
-        terms[2] = (x*x)/length
-        terms[3] = terms[2]/length
-        terms[4] = terms[3]*x
-        terms[5] = terms[4]/length
-        numpy.matmul(_COEFFICIENTS_SHAPE_FUNCTIONS, finite_terms("shape_functions", terms), out=N_block)
+    with float_errors_raise("shape_functions"):
+        for (length, x), (N_block,), terms in batch_blocks((length, x), (N,), batch, 6):
+            terms[0] = 1
+            terms[1] = x
+            terms[2] = (x*x)/length
+            numpy.divide(terms[2], length, out=terms[3])
+            numpy.multiply(terms[3], x, out=terms[4])
+            numpy.divide(terms[4], length, out=terms[5])
+            numpy.matmul(_COEFFICIENTS_SHAPE_FUNCTIONS, terms, out=N_block)
     return N
 
 
@@ -182,11 +183,12 @@ def element_mass(length: ArrayLike, rho_a: ArrayLike) -> numpy.ndarray:
     mass = numpy.empty((4, 4) + batch)
     # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
     # its exact combination of them: one matrix product per block, straight into the output.
-    for (length, rho_a), (mass_block,), terms in batch_blocks((length, rho_a), (mass,), batch, 3):
-        terms[0] = length*rho_a
-        terms[1] = terms[0]*length
-        terms[2] = terms[1]*length
-        numpy.matmul(_COEFFICIENTS_ELEMENT_MASS, finite_terms("element_mass", terms), out=mass_block)
+    with float_errors_raise("element_mass"):
+        for (length, rho_a), (mass_block,), terms in batch_blocks((length, rho_a), (mass,), batch, 3):
+            numpy.multiply(length, rho_a, out=terms[0])
+            numpy.multiply(terms[0], length, out=terms[1])
+            numpy.multiply(terms[1], length, out=terms[2])
+            numpy.matmul(_COEFFICIENTS_ELEMENT_MASS, terms, out=mass_block)
     return mass
 
 
@@ -236,11 +238,12 @@ def element_stiffness(EI: ArrayLike, length: ArrayLike) -> numpy.ndarray:
     stiffness = numpy.empty((4, 4) + batch)
     # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
     # its exact combination of them: one matrix product per block, straight into the output.
-    for (EI, length), (stiffness_block,), terms in batch_blocks((EI, length), (stiffness,), batch, 3):
-        terms[0] = EI/length
-        terms[1] = terms[0]/length
-        terms[2] = terms[1]/length
-        numpy.matmul(_COEFFICIENTS_ELEMENT_STIFFNESS, finite_terms("element_stiffness", terms), out=stiffness_block)
+    with float_errors_raise("element_stiffness"):
+        for (EI, length), (stiffness_block,), terms in batch_blocks((EI, length), (stiffness,), batch, 3):
+            numpy.divide(EI, length, out=terms[0])
+            numpy.divide(terms[0], length, out=terms[1])
+            numpy.divide(terms[1], length, out=terms[2])
+            numpy.matmul(_COEFFICIENTS_ELEMENT_STIFFNESS, terms, out=stiffness_block)
     return stiffness
 
 
@@ -288,9 +291,10 @@ def tip_mass_matrix(length: ArrayLike, tip_mass: ArrayLike) -> numpy.ndarray:
     mass = numpy.empty((4, 4) + batch)
     # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
     # its exact combination of them: one matrix product per block, straight into the output.
-    for (length, tip_mass), (mass_block,), terms in batch_blocks((length, tip_mass), (mass,), batch, 1):
-        terms[0] = tip_mass
-        numpy.matmul(_COEFFICIENTS_TIP_MASS_MATRIX, finite_terms("tip_mass_matrix", terms), out=mass_block)
+    with float_errors_raise("tip_mass_matrix"):
+        for (length, tip_mass), (mass_block,), terms in batch_blocks((length, tip_mass), (mass,), batch, 1):
+            terms[0] = tip_mass
+            numpy.matmul(_COEFFICIENTS_TIP_MASS_MATRIX, terms, out=mass_block)
     return mass
 
 

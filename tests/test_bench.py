@@ -146,3 +146,15 @@ def test_derive_subcommand_is_unchanged_by_bench():
     assert args.check is True and args.command == "derive"
     args = cli.build_parser().parse_args(["bench", "--quick", "--json", "x.json"])
     assert args.quick is True and str(args.json) == "x.json" and args.command == "bench"
+
+
+def test_plain_element_matrices_equal_the_generated_ones_across_blocks():
+    # the quick run's 10^4 elements fit one block; this walks several (the last one partial)
+    from trilayer.generated import beam_element
+    from trilayer.runtime.bench import plain
+
+    rng = np.random.default_rng(3)
+    length, rho_a, EI = (rng.uniform(0.5, 2.0, 50) for _ in range(3))
+    mass, stiffness = plain.element_matrices(EI, rho_a, length, block=16)
+    np.testing.assert_allclose(mass, beam_element.element_mass(length, rho_a), rtol=1e-14)
+    np.testing.assert_allclose(stiffness, beam_element.element_stiffness(EI, length), rtol=1e-14)

@@ -248,3 +248,52 @@ def test_nonnegative_and_real_arguments_are_checked_by_their_own_rule():
     assert beam_element.shape_functions(1.0, -0.5).shape == (4,)  # any finite position
     with pytest.raises(ValueError, match="'x' must be finite, got nan"):
         beam_element.shape_functions(1.0, np.nan)
+
+
+# --- polynomial outputs: coefficient matrix times monomials, block by block ---------------------
+
+def test_polynomial_functions_over_several_blocks_equal_sympy_lambdify(derived):
+    # more than two blocks of the batch (the last one partial), one argument a broadcast scalar
+    # and one a genuine broadcast (n, 1) x (1, 3): every block and the flattening are exercised
+    from trilayer.generated import _support
+
+    rng = np.random.default_rng(11)
+    n = 2 * _support.BLOCK + 123
+    length, rho_a, EI, tip_mass = (rng.uniform(0.5, 2.0, n) for _ in range(4))
+    x = rng.uniform(0.0, 1.0, n) * length
+    cases = [("element_mass", (length, rho_a)), ("element_stiffness", (2.0, length)),
+             ("tip_mass_matrix", (length, tip_mass)), ("shape_functions", (length, x)),
+             ("element_mass", (length[:, None], rho_a[None, :3]))]
+    for name, arguments in cases:
+        fn = derived[("beam_element", name)]
+        generated = getattr(beam_element, name)(*arguments)
+        batch = np.broadcast_shapes(*(np.shape(a) for a in arguments))
+        reference = np.empty(generated.shape)
+        for index, expr in fn.outputs[0].entries():  # each entry by sympy.lambdify, broadcast
+            reference[index] = sympy.lambdify([a.symbol for a in fn.arguments], expr, "numpy")(*arguments)
+        assert generated.shape == fn.outputs[0].shape + batch
+        scale = np.max(np.abs(reference))
+        np.testing.assert_allclose(generated, reference, rtol=1e-13, atol=1e-15 * scale, err_msg=name)
+
+
+def test_polynomial_functions_of_an_empty_batch_are_empty():
+    assert beam_element.element_mass(np.ones(0), 1.0).shape == (4, 4, 0)
+
+
+def test_a_term_that_overflows_float64_raises_instead_of_nan():
+    # finite, positive arguments whose EI / length**3 overflows: a zero coefficient times inf
+    # would be NaN in the other entries, so the generated code refuses
+    with pytest.raises(ValueError, match=r"element_stiffness: the arguments make a term of the result leave float64"):
+        beam_element.element_stiffness(np.array([1.0, 1e300]), np.array([1.0, 1e-5]))
+    assert np.geterr()["over"] == "warn"  # the error state is restored
+
+
+def test_polynomial_form_is_chosen_only_where_it_applies(derived):
+    forms = {name: emit._polynomial(fn) is not None for (module, name), fn in derived.items()
+             if module == "beam_element"}
+    assert forms == {"flexural_rigidity": False, "mass_per_length": False, "shape_functions": True,
+                     "element_mass": True, "element_stiffness": True, "tip_mass_matrix": True,
+                     "moment_load": False}
+    mass = emit._polynomial(derived[("beam_element", "element_mass")])
+    assert [str(m) for m in mass.monomials] == ["length*rho_a", "length**2*rho_a", "length**3*rho_a"]
+    assert mass.coefficients["mass"][0] == (sympy.Rational(13, 35), 0, 0)

@@ -61,35 +61,40 @@ def modal_arithmetic_floor(n_members: int, n_modes: int, omega: numpy.ndarray) -
 
 # --- element matrices ------------------------------------------------------------------------
 
-def element_matrices(EI: numpy.ndarray, rho_a: numpy.ndarray,
-                     length: numpy.ndarray) -> tuple[numpy.ndarray, numpy.ndarray]:
+def element_matrices(EI: numpy.ndarray, rho_a: numpy.ndarray, length: numpy.ndarray,
+                     block: int = 16384) -> tuple[numpy.ndarray, numpy.ndarray]:
     """The textbook Hermite beam element, mass and stiffness, ``(4, 4, n)`` each.
 
     ``M = rho_a l / 420 [[156, 22l, 54, -13l], ...]``, ``K = EI / l^3 [[12, 6l, -12, 6l], ...]``
-    of any FEM text, written entry by entry into preallocated arrays (each distinct entry
-    computed once).
+    of any FEM text, each distinct entry computed once and written in place
+    (``numpy.multiply(..., out=...)``) into preallocated arrays, its mirror copied; ``block``
+    elements at a time, so that the few scale factors of a block stay in cache.
     """
-    l = length
-    mass = numpy.empty((4, 4, l.size))
-    c = rho_a * l / 420.0
-    cl, cll = c * l, c * l * l
-    mass[0, 0] = mass[2, 2] = 156.0 * c
-    mass[0, 2] = mass[2, 0] = 54.0 * c
-    mass[0, 1] = mass[1, 0] = 22.0 * cl
-    mass[2, 3] = mass[3, 2] = -22.0 * cl
-    mass[0, 3] = mass[3, 0] = -13.0 * cl
-    mass[1, 2] = mass[2, 1] = 13.0 * cl
-    mass[1, 1] = mass[3, 3] = 4.0 * cll
-    mass[1, 3] = mass[3, 1] = -3.0 * cll
-    stiffness = numpy.empty((4, 4, l.size))
-    k = EI / l**3
-    kl, kll = k * l, k * l * l
-    stiffness[0, 0] = stiffness[2, 2] = 12.0 * k
-    stiffness[0, 2] = stiffness[2, 0] = -12.0 * k
-    stiffness[0, 1] = stiffness[1, 0] = stiffness[0, 3] = stiffness[3, 0] = 6.0 * kl
-    stiffness[1, 2] = stiffness[2, 1] = stiffness[2, 3] = stiffness[3, 2] = -6.0 * kl
-    stiffness[1, 1] = stiffness[3, 3] = 4.0 * kll
-    stiffness[1, 3] = stiffness[3, 1] = 2.0 * kll
+    n = length.size
+    mass, stiffness = numpy.empty((4, 4, n)), numpy.empty((4, 4, n))
+    mul = numpy.multiply
+    for start in range(0, n, block):
+        b = slice(start, start + block)
+        l, M, K = length[b], mass[:, :, b], stiffness[:, :, b]
+        c = rho_a[b] * l / 420.0
+        cl = c * l
+        cll = cl * l
+        for (i, j), scale, factor in (((0, 0), c, 156.0), ((0, 2), c, 54.0), ((0, 1), cl, 22.0),
+                                      ((2, 3), cl, -22.0), ((0, 3), cl, -13.0), ((1, 2), cl, 13.0),
+                                      ((1, 1), cll, 4.0), ((1, 3), cll, -3.0)):
+            mul(scale, factor, out=M[i, j])
+            M[j, i] = M[i, j]
+        M[2, 2], M[3, 3] = M[0, 0], M[1, 1]
+        k = EI[b] / l**3
+        kl = k * l
+        kll = kl * l
+        for (i, j), scale, factor in (((0, 0), k, 12.0), ((0, 2), k, -12.0), ((0, 1), kl, 6.0),
+                                      ((1, 2), kl, -6.0), ((1, 1), kll, 4.0), ((1, 3), kll, 2.0)):
+            mul(scale, factor, out=K[i, j])
+            K[j, i] = K[i, j]
+        K[0, 3] = K[3, 0] = K[0, 1]
+        K[2, 3] = K[3, 2] = K[1, 2]
+        K[2, 2], K[3, 3] = K[0, 0], K[1, 1]
     return mass, stiffness
 
 
