@@ -11,6 +11,7 @@ module              concept
 ``templates``       templates: value sets of a plant family at chosen frequencies
 ``specs``           the one spec model (closed-loop, tracking, general, step) and tolerance models
 ``horowitz``        Horowitz bounds on the nominal open loop (:func:`bounds`, :func:`bound`)
+``element_base``    the :class:`Element` interface every controller element implements
 ``elements``        controller elements (gain, poles, zeros, lead-lag, notch, ...)
 ``controller``      the factored :class:`Controller` (a python-control citizen)
 ``realisation``     well-scaled state-space realisations
@@ -41,6 +42,7 @@ from .interval import *  # noqa: F401,F403
 from .templates import *  # noqa: F401,F403
 from .specs import *  # noqa: F401,F403
 from .horowitz import *  # noqa: F401,F403
+from .element_base import *  # noqa: F401,F403
 from .elements import *  # noqa: F401,F403
 from .controller import *  # noqa: F401,F403
 from .realisation import *  # noqa: F401,F403
@@ -60,13 +62,13 @@ from .cancellation import *  # noqa: F401,F403
 from .plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (cancellation, certify, checks, controller, delay, elements, enclosures, families, gallery,
-               hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter, realisation,
-               shaping_page, simulation, specs, stability, templates, validation)
+from . import (cancellation, certify, checks, controller, delay, element_base, elements, enclosures, families,
+               gallery, hardware_specs, horowitz, interval, iteration, loopshape, merit, plots, prefilter,
+               realisation, shaping_page, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
-MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
-           stability, merit, loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation,
-           enclosures, certify, plots, shaping_page, gallery)
+MODULES = (validation, interval, templates, specs, horowitz, element_base, elements, controller, realisation,
+           families, delay, stability, merit, loopshape, iteration, prefilter, simulation, checks, hardware_specs,
+           cancellation, enclosures, certify, plots, shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]
