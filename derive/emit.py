@@ -563,7 +563,9 @@ def _beam_exact_module() -> Module:
     mass = (Argument(b.mass_ratio, "tip mass over the beam mass rho_a L, >= 0"),)
     z = b.lam_re + sympy.I * b.lam_im
     scaled = {k: v.subs(b.lam, z) for k, v in b.scaled_forms().items()}
-    series = {k: v.subs(b.q, b.q_re + sympy.I * b.q_im) for k, v in b.series_forms().items()}
+    # Horner's scheme in q: no powers of the complex q, one product and one sum per degree
+    series = {k: sympy.horner(v, wrt=b.q).subs(b.q, b.q_re + sympy.I * b.q_im)
+              for k, v in b.series_forms().items()}
     tip = ("``y_tip / T_a = L^2 / EI* * deflection`` and ``theta_tip / T_a = L / EI* * rotation`` "
            "(``EI* = EI (1 + 2 i zeta)`` with structural damping).")
     return Module("beam_exact", "beam_exact", b.__doc__, functions=(
