@@ -58,7 +58,7 @@ import sympy
 __all__ = [
     'lam', 'q', 'lam_re', 'lam_im', 'q_re', 'q_im', 'mass_ratio', 'inertia_ratio',
     'SERIES_DEGREE', 'boundary_value_problem', 'closed_forms', 'frequency_equation',
-    'series_forms', 'scaled_forms', 'scaled_frequency_equation',
+    'series_forms', 'scaled_polynomials', 'scaled_forms', 'scaled_frequency_equation', 'u', 'v',
 ]
 
 #: ``lam = beta L``; complex with structural damping.
@@ -178,14 +178,17 @@ def series_forms() -> dict[str, sympy.Expr]:
             "denominator": _in_q(delta, 0)}
 
 
-def scaled_forms() -> dict[str, sympy.Expr]:
-    """``4 u v`` times ``N_w``, ``N_t`` and ``Delta``: polynomials in ``u = exp(-lam)``, ``v = exp(-i lam)``.
+#: The scaling variables of :func:`scaled_forms`: ``u = exp(-lam)``, ``v = exp(-i lam)``.
+u, v = sympy.symbols("u v")
+
+
+def scaled_polynomials() -> dict[str, sympy.Expr]:
+    """``4 u v`` times ``N_w``, ``N_t`` and ``Delta`` as polynomials in ``u``, ``v`` (symbols).
 
     ``cosh = (1 + u^2) / (2u)``, ``sinh = (1 - u^2) / (2u)``, ``cos = (1 + v^2) / (2v)``,
     ``sin = (1 - v^2) / (2 i v)``; every product in ``N_w, N_t, Delta`` has at most one
     hyperbolic and one trigonometric factor, so ``4 u v`` clears every denominator.
     """
-    u, v = sympy.symbols("u v")
     sub = {_CH: (1 + u**2) / (2 * u), _SH: (1 - u**2) / (2 * u), _CO: (1 + v**2) / (2 * v),
            _SI: (1 - v**2) / (2 * sympy.I * v)}
     out = {}
@@ -194,8 +197,14 @@ def scaled_forms() -> dict[str, sympy.Expr]:
         scaled = sympy.expand(sympy.cancel(4 * u * v * expr.subs(sub)))
         poly = sympy.Poly(scaled, u, v)
         assert all(min(m) >= 0 for m in poly.monoms()), name  # no negative powers left
-        out[name] = sympy.collect(scaled, [u, v]).subs({u: sympy.exp(-lam), v: sympy.exp(-sympy.I * lam)})
+        out[name] = sympy.collect(scaled, [u, v])
     return out
+
+
+def scaled_forms() -> dict[str, sympy.Expr]:
+    """:func:`scaled_polynomials` with ``u = exp(-lam)`` and ``v = exp(-i lam)``: in ``lam`` alone."""
+    return {name: expr.subs({u: sympy.exp(-lam), v: sympy.exp(-sympy.I * lam)})
+            for name, expr in scaled_polynomials().items()}
 
 
 def scaled_frequency_equation() -> sympy.Expr:

@@ -106,18 +106,34 @@ class Function:
     doc: str
     arguments: tuple[Argument, ...]
     outputs: tuple[Output, ...]
+    #: named terms computed first, in order, ``(symbol, expression)``: the outputs may use them
+    #: (the exact beam's ``u = exp(-lam)``: one exponential where sympy would write several)
+    definitions: tuple[tuple[sympy.Symbol, sympy.Expr], ...] = ()
 
     def __post_init__(self) -> None:
         names = [a.name for a in self.arguments]
         if names != sorted(names):
             raise ValueError(f"{self.name}: arguments must be sorted, got {names}")
         covered = {a.symbol for a in self.arguments}
+        for symbol, expr in self.definitions:
+            missing = expr.free_symbols - covered
+            if missing:
+                raise ValueError(f"{self.name}: definition of {symbol} uses symbols "
+                                 f"{sorted(map(str, missing))} that are not arguments or earlier definitions")
+            covered.add(symbol)
         for out in self.outputs:
             for _, expr in out.entries():
                 missing = expr.free_symbols - covered
                 if missing:
                     raise ValueError(f"{self.name}: output {out.name!r} uses symbols "
                                      f"{sorted(map(str, missing))} that are not arguments")
+
+
+    def in_arguments(self, expr: sympy.Expr) -> sympy.Expr:
+        """``expr`` with the definitions substituted: in the arguments alone."""
+        for symbol, value in reversed(self.definitions):
+            expr = expr.subs(symbol, value)
+        return expr
 
 
 @dataclass(frozen=True)
@@ -191,6 +207,9 @@ def _render_direct(fn: Function) -> str:
     """Common subexpressions as temporaries, then each entry assigned from its expression."""
     printer = _Printer()  # exact rationals print as p/q literals
     lines = _signature_and_docstring(fn)
+    if fn.definitions:
+        lines.append("    # Definitions")
+        lines += [f"    {symbol.name} = {printer.doprint(value)}" for symbol, value in fn.definitions]
     entries = [(out, index, expr) for out in fn.outputs for index, expr in out.entries()]
     replacements, reduced = sympy.cse([e for _, _, e in entries], order="canonical",
                                       symbols=sympy.numbered_symbols("t"))
@@ -229,6 +248,8 @@ def _polynomial(fn: Function) -> _Polynomial | None:
     monomials (integer powers of the arguments, negative ones included); it pays when there are
     several entries and at least one monomial is not a constant.
     """
+    if fn.definitions:
+        return None
     arguments = {a.symbol for a in fn.arguments}
     rows: dict[str, list[dict[sympy.Expr, sympy.Rational]]] = {}
     for out in fn.outputs:
@@ -562,7 +583,9 @@ def _beam_exact_module() -> Module:
     ratios = (Argument(b.inertia_ratio, "tip rotary inertia over rho_a L^3, >= 0"),)
     mass = (Argument(b.mass_ratio, "tip mass over the beam mass rho_a L, >= 0"),)
     z = b.lam_re + sympy.I * b.lam_im
-    scaled = {k: v.subs(b.lam, z) for k, v in b.scaled_forms().items()}
+    # the scaled forms in u = exp(-lam), v = exp(-i lam), computed once each (definitions)
+    scaled = {k: v.subs(b.lam, z) for k, v in b.scaled_polynomials().items()}
+    scaling = ((b.u, sympy.exp(-z)), (b.v, sympy.exp(-sympy.I * z)))
     # Horner's scheme in q: no powers of the complex q, one product and one sum per degree
     series = {k: sympy.horner(v, wrt=b.q).subs(b.q, b.q_re + sympy.I * b.q_im)
               for k, v in b.series_forms().items()}
@@ -586,7 +609,8 @@ def _beam_exact_module() -> Module:
                  (Output("deflection", scaled["deflection_numerator"] / (z**2 * scaled["denominator"]),
                          "W(1), tip deflection in units of T_a L^2 / EI*", complex=True),
                   Output("rotation", scaled["rotation_numerator"] / (z * scaled["denominator"]),
-                         "W'(1), tip rotation in units of T_a L / EI*", complex=True))),
+                         "W'(1), tip rotation in units of T_a L / EI*", complex=True)),
+                 definitions=scaling),
         Function("frequency_equation", "The frequency equation ``2 exp(-lam) Delta(lam)`` for real ``lam``.",
                  "Its roots ``lam_n`` give the natural frequencies ``omega_n = lam_n^2 sqrt(EI / (rho_a L^4))``; "
                  "``1 + cos cosh`` for a bare cantilever, scaled so that it is bounded.",
@@ -612,7 +636,10 @@ def lambdified(module: str, function: str):
         for fn in mod.functions:
             if mod.name == module and fn.name == function:
                 symbols = [a.symbol for a in fn.arguments]
-                return sympy.lambdify(symbols, [out.value for out in fn.outputs], modules="numpy")
+                values = [out.value.applyfunc(fn.in_arguments) if isinstance(out.value, sympy.MatrixBase)
+                          else [fn.in_arguments(v) for v in out.value] if isinstance(out.value, (list, tuple))
+                          else fn.in_arguments(out.value) for out in fn.outputs]
+                return sympy.lambdify(symbols, values, modules="numpy")
     raise ValueError(f"no generated function {module}.{function}")
 
 

@@ -135,34 +135,34 @@ def tip_response_scaled(inertia_ratio: ArrayLike, lam_im: ArrayLike, lam_re: Arr
     ``batch`` is the broadcast shape of the arguments.
     """
     (inertia_ratio, lam_im, lam_re, mass_ratio), batch = broadcast_arguments("tip_response_scaled", dict(inertia_ratio=inertia_ratio, lam_im=lam_im, lam_re=lam_re, mass_ratio=mass_ratio), nonnegative=('inertia_ratio', 'lam_re', 'mass_ratio'))
+    # Definitions
+    u = numpy.exp(-1j*lam_im - lam_re)
+    v = numpy.exp(-1j*(1j*lam_im + lam_re))
     # Intermediate terms (common subexpressions)
-    t0 = 1j*lam_im
-    t1 = lam_re + t0
-    t2 = numpy.exp(-2*lam_re - 2*t0)
-    t3 = 1j*t1
-    t4 = numpy.exp(-2*t3)
-    t5 = 1j*t4
-    t6 = -1j
-    t7 = t5 + t6
-    t8 = numpy.exp(-t1)
-    t9 = 4*numpy.exp(-t3)
-    t10 = inertia_ratio*mass_ratio*(t1*t1*t1*t1)
-    t11 = (t1*t1*t1)
-    t12 = inertia_ratio*t11
-    t13 = mass_ratio*t1
-    t14 = 1j*t12
-    t15 = 1j*t13
-    t16 = t14 + t15
-    t17 = t10 - 1
-    t18 = -t12
-    t19 = t13*t4 + t13 - t4
-    t20 = t13 + 1
-    t21 = (1/(-t10 + t16 + t18 + t2*(inertia_ratio*t11*t4 - t10*t4 - t12*t5 - t13*t5 + t14 + t15 - t17 - t18 - t19) + t20 + t4*(-t12 + t13 - t16 - t17) + t8*(t10*t9 + t9)))
+    t0 = 1j*lam_im + lam_re
+    t1 = (u*u)
+    t2 = -1j
+    t3 = (v*v)
+    t4 = 1j*t3
+    t5 = t2 + t4
+    t6 = 4*v
+    t7 = inertia_ratio*mass_ratio*(t0*t0*t0*t0)
+    t8 = (t0*t0*t0)
+    t9 = inertia_ratio*t8
+    t10 = -t9
+    t11 = 1j*t9
+    t12 = mass_ratio*t0
+    t13 = 1j*t12
+    t14 = t7 - 1
+    t15 = t12*t3 + t12 - t3
+    t16 = t11 + t13
+    t17 = t12 + 1
+    t18 = (1/(t1*(inertia_ratio*t3*t8 - t10 + t11 - t12*t4 + t13 - t14 - t15 - t3*t7 - t4*t9) + t10 + t16 + t17 + t3*(t12 - t14 - t16 - t9) - t7 + u*(t6*t7 + t6)))
     # Outputs
     deflection = numpy.empty(() + batch, dtype=complex)
     rotation = numpy.empty(() + batch, dtype=complex)
-    deflection[...] = t21*(t2*(-t5 + 1j) + t7)/(t1*t1)
-    rotation[...] = t21*(-t13*t8*t9 + t2*(t19 + t7 - 1) + t20 + t4*(t20 + 1j) + t6)/t1
+    deflection[...] = t18*(-t1*t5 + t5)/(t0*t0)
+    rotation[...] = t18*(t1*(t15 + t5 - 1) - t12*t6*u + t17 + t2 + t3*(t17 + 1j))/t0
     return deflection, rotation
 
 

@@ -135,7 +135,7 @@ def _reference(fn, arguments):
     broadcast = {k: np.broadcast_to(v, batch) for k, v in arguments.items()}
     results = []
     for out in fn.outputs:
-        compiled = [(index, sympy.lambdify(names, expr, "mpmath")) for index, expr in out.entries()]
+        compiled = [(index, sympy.lambdify(names, fn.in_arguments(expr), "mpmath")) for index, expr in out.entries()]
         kind = complex if out.complex else float  # complex outputs: the exact beam's responses
         ref = np.empty(out.shape + batch, dtype=kind)
         for index, f in compiled:
