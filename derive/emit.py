@@ -109,6 +109,9 @@ class Function:
     #: named terms computed first, in order, ``(symbol, expression)``: the outputs may use them
     #: (the exact beam's ``u = exp(-lam)``: one exponential where sympy would write several)
     definitions: tuple[tuple[sympy.Symbol, sympy.Expr], ...] = ()
+    #: evaluate a cache-sized block of the batch at a time, so that the intermediate terms stay in
+    #: cache (for functions called on 10^5-10^6 points: the exact beam's responses, about 2x faster)
+    blocked: bool = False
 
     def __post_init__(self) -> None:
         names = [a.name for a in self.arguments]
@@ -207,20 +210,34 @@ def _render_direct(fn: Function) -> str:
     """Common subexpressions as temporaries, then each entry assigned from its expression."""
     printer = _Printer()  # exact rationals print as p/q literals
     lines = _signature_and_docstring(fn)
+    body = []
     if fn.definitions:
-        lines.append("    # Definitions")
-        lines += [f"    {symbol.name} = {printer.doprint(value)}" for symbol, value in fn.definitions]
+        body.append("# Definitions")
+        body += [f"{symbol.name} = {printer.doprint(value)}" for symbol, value in fn.definitions]
     entries = [(out, index, expr) for out in fn.outputs for index, expr in out.entries()]
     replacements, reduced = sympy.cse([e for _, _, e in entries], order="canonical",
                                       symbols=sympy.numbered_symbols("t"))
     if replacements:
-        lines.append("    # Intermediate terms (common subexpressions)")
-        lines += [f"    {name} = {printer.doprint(value)}" for name, value in replacements]
-    lines.append("    # Outputs")
-    lines += _allocations(fn)
+        body.append("# Intermediate terms (common subexpressions)")
+        body += [f"{name} = {printer.doprint(value)}" for name, value in replacements]
+    suffix = "_block" if fn.blocked else ""
+    assignments = []
     for (out, index, _), expr in zip(entries, reduced):
         where = f"[{', '.join(map(str, index))}]" if index else "[...]"
-        lines.append(f"    {out.name}{where} = {printer.doprint(expr)}")
+        assignments.append(f"{out.name}{suffix}{where} = {printer.doprint(expr)}")
+    if not fn.blocked:
+        lines += [f"    {line}" for line in body] + ["    # Outputs"] + _allocations(fn)
+        lines += [f"    {line}" for line in assignments]
+    else:
+        names = [a.name for a in fn.arguments]
+        targets = ", ".join(names) + ("," if len(names) == 1 else "")
+        blocks = ", ".join(f"{out.name}_block" for out in fn.outputs) + ("," if len(fn.outputs) == 1 else "")
+        outputs = ", ".join(out.name for out in fn.outputs) + ("," if len(fn.outputs) == 1 else "")
+        lines += ["    # Outputs"] + _allocations(fn)
+        lines += ["    # A cache-sized block of the batch at a time: the intermediate terms stay in cache.",
+                  f"    for ({targets}), ({blocks}), _ in batch_blocks(({targets}), ({outputs}), batch, 0, "
+                  "shaped=True):"]
+        lines += [f"        {line}" for line in body + ["# Outputs"] + assignments]
     lines.append(f"    return {', '.join(out.name for out in fn.outputs)}")
     return "\n".join(lines) + "\n"
 
@@ -355,6 +372,8 @@ def _render_function(fn: Function) -> str:
 def _support_names(module: Module) -> str:
     if any(_polynomial(fn) is not None for fn in module.functions):
         return "batch_blocks, broadcast_arguments, float_errors_raise"
+    if any(fn.blocked for fn in module.functions):
+        return "batch_blocks, broadcast_arguments"
     return "broadcast_arguments"
 
 
@@ -435,22 +454,25 @@ def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], posit
 
 
 def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.ndarray], batch: tuple[int, ...],
-                 n_terms: int) -> Iterator[tuple[list[numpy.ndarray], tuple[numpy.ndarray, ...], numpy.ndarray]]:
+                 n_terms: int, shaped: bool = False
+                 ) -> Iterator[tuple[list[numpy.ndarray], tuple[numpy.ndarray, ...], numpy.ndarray]]:
     """Walk the flattened batch in blocks of :data:`BLOCK` elements.
 
     Yields, per block, the arguments (0-d for a single value, else their slice of the flattened
-    batch), the outputs as ``(entries, block)`` views (an output of shape ``(*shape, *batch)``,
-    freshly allocated, seen as ``(prod(shape), prod(batch))``) and an uninitialised
-    ``(n_terms, block)`` array for the block's monomials, reused from block to block.
+    batch), views of the outputs (an output of shape ``(*shape, *batch)``, freshly allocated, is
+    seen as ``(prod(shape), block)``, or ``(*shape, block)`` with ``shaped``) and an
+    uninitialised ``(n_terms, block)`` array for the block's monomials, reused from block to block.
     """
     total = math.prod(batch)
     flat = [a.reshape(()) if a.size == 1 else numpy.broadcast_to(a, batch).reshape(total) for a in arguments]
-    rows = [out.reshape(math.prod(out.shape[:out.ndim - len(batch)]), total) for out in outputs]
+    shapes = [out.shape[:out.ndim - len(batch)] for out in outputs]
+    rows = [out.reshape(math.prod(shape), total) for out, shape in zip(outputs, shapes)]
     terms = numpy.empty((n_terms, min(total, BLOCK)))
     for start in range(0, total, BLOCK):
         stop = min(start + BLOCK, total)
-        yield ([a if a.ndim == 0 else a[start:stop] for a in flat], tuple(r[:, start:stop] for r in rows),
-               terms[:, :stop - start])
+        views = tuple(r[:, start:stop].reshape(shape + (stop - start,)) if shaped else r[:, start:stop]
+                      for r, shape in zip(rows, shapes))
+        yield [a if a.ndim == 0 else a[start:stop] for a in flat], views, terms[:, :stop - start]
 
 
 @contextlib.contextmanager
@@ -600,7 +622,8 @@ def _beam_exact_module() -> Module:
                  (Output("deflection", series["deflection_numerator"] / series["denominator"],
                          "W(1), tip deflection in units of T_a L^2 / EI*", complex=True),
                   Output("rotation", series["rotation_numerator"] / series["denominator"],
-                         "W'(1), tip rotation in units of T_a L / EI*", complex=True))),
+                         "W'(1), tip rotation in units of T_a L / EI*", complex=True)),
+                 blocked=True),
         Function("tip_response_scaled", "Dimensionless tip deflection and rotation per tip moment, exponentially scaled.",
                  "Numerators and frequency equation multiplied by ``4 exp(-lam) exp(-i lam)``: bounded for "
                  "``Re lam >= 0 >= Im lam`` whatever ``|lam|`` (use for ``|lam| > 1``). " + tip,
@@ -610,7 +633,7 @@ def _beam_exact_module() -> Module:
                          "W(1), tip deflection in units of T_a L^2 / EI*", complex=True),
                   Output("rotation", scaled["rotation_numerator"] / (z * scaled["denominator"]),
                          "W'(1), tip rotation in units of T_a L / EI*", complex=True)),
-                 definitions=scaling),
+                 definitions=scaling, blocked=True),
         Function("frequency_equation", "The frequency equation ``2 exp(-lam) Delta(lam)`` for real ``lam``.",
                  "Its roots ``lam_n`` give the natural frequencies ``omega_n = lam_n^2 sqrt(EI / (rho_a L^4))``; "
                  "``1 + cos cosh`` for a bare cantilever, scaled so that it is bounded.",

@@ -4,11 +4,11 @@
 """Provenance of ``generated/``: the sympy that emitted it and what it was emitted from."""
 
 SYMPY_VERSION = '1.14.0'
-DERIVE_SOURCES_SHA256 = '1792ec35c0093cd63babf01485e1184b96270288abc3f38612145e72cd967c8a'
+DERIVE_SOURCES_SHA256 = '266811830127991d9dc3dc436814074141fc077a7870c7eb98f1623daca9ba4b'
 FILES_SHA256 = {'__init__.py': '4499bd0924935d6653ffac151926a501bf177a3bd3668a28a79565f097a7cfe1',
- '_support.py': '5d01a0c5435923f5647cc5adfcebb37108331a662a02dd4e4cee0af2b2cc872e',
+ '_support.py': '9d1af0c6abd4c2cd670e435760aef51d0b053ba9fec8e70e217e82b78f662757',
  'admittance_series.py': '9394e5a9cc1145e796daa441e8ad0ffe1282a92c32b2427bcd74772cdb7234db',
  'beam_element.py': 'c34e54f6b20233805c68c5f63158138cec9795ddb4d2730bcf88ad4537f32644',
- 'beam_exact.py': '3db00e8dc310f8dffd4b0a7e39030158688ef1269c7fab7cd487586dd25f4329',
+ 'beam_exact.py': '7f31816ee4802bb8a3c688961cb0730e03f18eb5cb0a16ed780cea4acbf8cb29',
  'coupling.py': '0da994d3d7c7e324f3caf8b7fe749a944526e7189da3cb17caf89f6b8175d2ef',
  'errata.py': '9b2e3ae9c2f42d057c90c1f6cc801d252b0b2cda34c5c489d5a7bc2d638ef93d'}

@@ -62,22 +62,25 @@ def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], posit
 
 
 def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.ndarray], batch: tuple[int, ...],
-                 n_terms: int) -> Iterator[tuple[list[numpy.ndarray], tuple[numpy.ndarray, ...], numpy.ndarray]]:
+                 n_terms: int, shaped: bool = False
+                 ) -> Iterator[tuple[list[numpy.ndarray], tuple[numpy.ndarray, ...], numpy.ndarray]]:
     """Walk the flattened batch in blocks of :data:`BLOCK` elements.
 
     Yields, per block, the arguments (0-d for a single value, else their slice of the flattened
-    batch), the outputs as ``(entries, block)`` views (an output of shape ``(*shape, *batch)``,
-    freshly allocated, seen as ``(prod(shape), prod(batch))``) and an uninitialised
-    ``(n_terms, block)`` array for the block's monomials, reused from block to block.
+    batch), views of the outputs (an output of shape ``(*shape, *batch)``, freshly allocated, is
+    seen as ``(prod(shape), block)``, or ``(*shape, block)`` with ``shaped``) and an
+    uninitialised ``(n_terms, block)`` array for the block's monomials, reused from block to block.
     """
     total = math.prod(batch)
     flat = [a.reshape(()) if a.size == 1 else numpy.broadcast_to(a, batch).reshape(total) for a in arguments]
-    rows = [out.reshape(math.prod(out.shape[:out.ndim - len(batch)]), total) for out in outputs]
+    shapes = [out.shape[:out.ndim - len(batch)] for out in outputs]
+    rows = [out.reshape(math.prod(shape), total) for out, shape in zip(outputs, shapes)]
     terms = numpy.empty((n_terms, min(total, BLOCK)))
     for start in range(0, total, BLOCK):
         stop = min(start + BLOCK, total)
-        yield ([a if a.ndim == 0 else a[start:stop] for a in flat], tuple(r[:, start:stop] for r in rows),
-               terms[:, :stop - start])
+        views = tuple(r[:, start:stop].reshape(shape + (stop - start,)) if shaped else r[:, start:stop]
+                      for r, shape in zip(rows, shapes))
+        yield [a if a.ndim == 0 else a[start:stop] for a in flat], views, terms[:, :stop - start]
 
 
 @contextlib.contextmanager

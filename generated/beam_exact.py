@@ -56,7 +56,7 @@ Evaluation (emitted code):
 import numpy
 from numpy.typing import ArrayLike
 
-from ._support import broadcast_arguments
+from ._support import batch_blocks, broadcast_arguments
 
 
 __all__ = ['tip_response_series', 'tip_response_scaled', 'frequency_equation']
@@ -88,24 +88,27 @@ def tip_response_series(inertia_ratio: ArrayLike, mass_ratio: ArrayLike, q_im: A
     ``batch`` is the broadcast shape of the arguments.
     """
     (inertia_ratio, mass_ratio, q_im, q_re), batch = broadcast_arguments("tip_response_series", dict(inertia_ratio=inertia_ratio, mass_ratio=mass_ratio, q_im=q_im, q_re=q_re), nonnegative=('inertia_ratio', 'mass_ratio'))
-    # Intermediate terms (common subexpressions)
-    t0 = 1j*q_im
-    t1 = q_re + t0
-    t2 = (1/6)*mass_ratio + 1/15
-    t3 = (1/2520)*mass_ratio + 1/11340
-    t4 = (1/7484400)*mass_ratio + 1/48648600
-    t5 = (1/81729648000)*mass_ratio + 1/694702008000
-    t6 = (1/2375880867360000)*mass_ratio + 1/24946749107280000
-    t7 = (1/151476660579404160000)*mass_ratio + 1/1893458257242552000000
-    t8 = (1/18608907752179801056000000)*mass_ratio + 1/269829162406607115312000000
-    t9 = (1/4015057936610313875842560000000)*mass_ratio + 1/66248455954070178951402240000000
-    t10 = (1/1419041926536183233139035980800000000)*mass_ratio + 1/26252275640919389813072165644800000000
-    t11 = (1/(t1*(-2*inertia_ratio - 2/3*mass_ratio + t1*(inertia_ratio*t2 + (1/315)*mass_ratio + t1*(-inertia_ratio*t3 - 1/623700*mass_ratio + t1*(inertia_ratio*t4 + (1/5108103000)*mass_ratio + t1*(-inertia_ratio*t5 - 1/118794043368000*mass_ratio + t1*(inertia_ratio*t6 + (1/6311527524141840000)*mass_ratio + t1*(-inertia_ratio*t7 - 1/664603848292135752000000*mass_ratio + t1*(inertia_ratio*t8 + (1/125470560519072308620080000000)*mass_ratio + t1*(-inertia_ratio*t9 - 1/39417831292671756476084332800000000*mass_ratio + t1*(inertia_ratio*t10 + (1/19452936249921267851486474742796800000000)*mass_ratio + 1/778117449996850714059458989711872000000000) - 1/1419041926536183233139035980800000000) + 1/4015057936610313875842560000000) - 1/18608907752179801056000000) + 1/151476660579404160000) - 1/2375880867360000) + 1/81729648000) - 1/7484400) + 1/2520) - 1/6) + 2))
     # Outputs
     deflection = numpy.empty(() + batch, dtype=complex)
     rotation = numpy.empty(() + batch, dtype=complex)
-    deflection[...] = t11*(t1*(t1*(t1*(t1*(t1*(t1*(t1*(t1*(t1*((1/669959124447288464805194190141921792000000000)*q_re + (1/669959124447288464805194190141921792000000000)*t0 - 1/997586474354936812896742294502400000000) + 1/2252447502438386084347676160000000) - 1/8094874872198213459360000000) + 1/49229914688306352000000) - 1/548828480360160000) + 1/12504636144000) - 1/681080400) + 1/113400) - 1/90) + 1)
-    rotation[...] = t11*(t1*(t1*(t1*(t1*(t1*(t1*(t1*(t1*(t1*(t1*((1/778117449996850714059458989711872000000000)*mass_ratio + 1/15951407724935439638218909289093376000000000) - t10) + t9) - t8) + t7) - t6) + t5) - t4) + t3) - t2) + 2)
+    # A cache-sized block of the batch at a time: the intermediate terms stay in cache.
+    for (inertia_ratio, mass_ratio, q_im, q_re), (deflection_block, rotation_block), _ in batch_blocks((inertia_ratio, mass_ratio, q_im, q_re), (deflection, rotation), batch, 0, shaped=True):
+        # Intermediate terms (common subexpressions)
+        t0 = 1j*q_im
+        t1 = q_re + t0
+        t2 = (1/6)*mass_ratio + 1/15
+        t3 = (1/2520)*mass_ratio + 1/11340
+        t4 = (1/7484400)*mass_ratio + 1/48648600
+        t5 = (1/81729648000)*mass_ratio + 1/694702008000
+        t6 = (1/2375880867360000)*mass_ratio + 1/24946749107280000
+        t7 = (1/151476660579404160000)*mass_ratio + 1/1893458257242552000000
+        t8 = (1/18608907752179801056000000)*mass_ratio + 1/269829162406607115312000000
+        t9 = (1/4015057936610313875842560000000)*mass_ratio + 1/66248455954070178951402240000000
+        t10 = (1/1419041926536183233139035980800000000)*mass_ratio + 1/26252275640919389813072165644800000000
+        t11 = (1/(t1*(-2*inertia_ratio - 2/3*mass_ratio + t1*(inertia_ratio*t2 + (1/315)*mass_ratio + t1*(-inertia_ratio*t3 - 1/623700*mass_ratio + t1*(inertia_ratio*t4 + (1/5108103000)*mass_ratio + t1*(-inertia_ratio*t5 - 1/118794043368000*mass_ratio + t1*(inertia_ratio*t6 + (1/6311527524141840000)*mass_ratio + t1*(-inertia_ratio*t7 - 1/664603848292135752000000*mass_ratio + t1*(inertia_ratio*t8 + (1/125470560519072308620080000000)*mass_ratio + t1*(-inertia_ratio*t9 - 1/39417831292671756476084332800000000*mass_ratio + t1*(inertia_ratio*t10 + (1/19452936249921267851486474742796800000000)*mass_ratio + 1/778117449996850714059458989711872000000000) - 1/1419041926536183233139035980800000000) + 1/4015057936610313875842560000000) - 1/18608907752179801056000000) + 1/151476660579404160000) - 1/2375880867360000) + 1/81729648000) - 1/7484400) + 1/2520) - 1/6) + 2))
+        # Outputs
+        deflection_block[...] = t11*(t1*(t1*(t1*(t1*(t1*(t1*(t1*(t1*(t1*((1/669959124447288464805194190141921792000000000)*q_re + (1/669959124447288464805194190141921792000000000)*t0 - 1/997586474354936812896742294502400000000) + 1/2252447502438386084347676160000000) - 1/8094874872198213459360000000) + 1/49229914688306352000000) - 1/548828480360160000) + 1/12504636144000) - 1/681080400) + 1/113400) - 1/90) + 1)
+        rotation_block[...] = t11*(t1*(t1*(t1*(t1*(t1*(t1*(t1*(t1*(t1*(t1*((1/778117449996850714059458989711872000000000)*mass_ratio + 1/15951407724935439638218909289093376000000000) - t10) + t9) - t8) + t7) - t6) + t5) - t4) + t3) - t2) + 2)
     return deflection, rotation
 
 
@@ -135,34 +138,37 @@ def tip_response_scaled(inertia_ratio: ArrayLike, lam_im: ArrayLike, lam_re: Arr
     ``batch`` is the broadcast shape of the arguments.
     """
     (inertia_ratio, lam_im, lam_re, mass_ratio), batch = broadcast_arguments("tip_response_scaled", dict(inertia_ratio=inertia_ratio, lam_im=lam_im, lam_re=lam_re, mass_ratio=mass_ratio), nonnegative=('inertia_ratio', 'lam_re', 'mass_ratio'))
-    # Definitions
-    u = numpy.exp(-1j*lam_im - lam_re)
-    v = numpy.exp(-1j*(1j*lam_im + lam_re))
-    # Intermediate terms (common subexpressions)
-    t0 = 1j*lam_im + lam_re
-    t1 = (u*u)
-    t2 = -1j
-    t3 = (v*v)
-    t4 = 1j*t3
-    t5 = t2 + t4
-    t6 = 4*v
-    t7 = inertia_ratio*mass_ratio*(t0*t0*t0*t0)
-    t8 = (t0*t0*t0)
-    t9 = inertia_ratio*t8
-    t10 = -t9
-    t11 = 1j*t9
-    t12 = mass_ratio*t0
-    t13 = 1j*t12
-    t14 = t7 - 1
-    t15 = t12*t3 + t12 - t3
-    t16 = t11 + t13
-    t17 = t12 + 1
-    t18 = (1/(t1*(inertia_ratio*t3*t8 - t10 + t11 - t12*t4 + t13 - t14 - t15 - t3*t7 - t4*t9) + t10 + t16 + t17 + t3*(t12 - t14 - t16 - t9) - t7 + u*(t6*t7 + t6)))
     # Outputs
     deflection = numpy.empty(() + batch, dtype=complex)
     rotation = numpy.empty(() + batch, dtype=complex)
-    deflection[...] = t18*(-t1*t5 + t5)/(t0*t0)
-    rotation[...] = t18*(t1*(t15 + t5 - 1) - t12*t6*u + t17 + t2 + t3*(t17 + 1j))/t0
+    # A cache-sized block of the batch at a time: the intermediate terms stay in cache.
+    for (inertia_ratio, lam_im, lam_re, mass_ratio), (deflection_block, rotation_block), _ in batch_blocks((inertia_ratio, lam_im, lam_re, mass_ratio), (deflection, rotation), batch, 0, shaped=True):
+        # Definitions
+        u = numpy.exp(-1j*lam_im - lam_re)
+        v = numpy.exp(-1j*(1j*lam_im + lam_re))
+        # Intermediate terms (common subexpressions)
+        t0 = 1j*lam_im + lam_re
+        t1 = (u*u)
+        t2 = -1j
+        t3 = (v*v)
+        t4 = 1j*t3
+        t5 = t2 + t4
+        t6 = 4*v
+        t7 = inertia_ratio*mass_ratio*(t0*t0*t0*t0)
+        t8 = (t0*t0*t0)
+        t9 = inertia_ratio*t8
+        t10 = -t9
+        t11 = 1j*t9
+        t12 = mass_ratio*t0
+        t13 = 1j*t12
+        t14 = t7 - 1
+        t15 = t12*t3 + t12 - t3
+        t16 = t11 + t13
+        t17 = t12 + 1
+        t18 = (1/(t1*(inertia_ratio*t3*t8 - t10 + t11 - t12*t4 + t13 - t14 - t15 - t3*t7 - t4*t9) + t10 + t16 + t17 + t3*(t12 - t14 - t16 - t9) - t7 + u*(t6*t7 + t6)))
+        # Outputs
+        deflection_block[...] = t18*(-t1*t5 + t5)/(t0*t0)
+        rotation_block[...] = t18*(t1*(t15 + t5 - 1) - t12*t6*u + t17 + t2 + t3*(t17 + 1j))/t0
     return deflection, rotation
 
 

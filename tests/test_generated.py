@@ -297,3 +297,26 @@ def test_polynomial_form_is_chosen_only_where_it_applies(derived):
     mass = emit._polynomial(derived[("beam_element", "element_mass")])
     assert [str(m) for m in mass.monomials] == ["length*rho_a", "length**2*rho_a", "length**3*rho_a"]
     assert mass.coefficients["mass"][0] == (sympy.Rational(13, 35), 0, 0)
+
+
+def test_blocked_functions_put_every_block_in_its_place():
+    # the exact beam's responses are evaluated a block of the batch at a time: over several
+    # blocks (and a broadcast batch) they equal the same function on small pieces (to rounding:
+    # numpy's SIMD loops round the tail of an array differently from its body)
+    from trilayer.generated import _support, beam_exact
+
+    rng = np.random.default_rng(5)
+    n = 2 * _support.BLOCK + 37
+    j, mu = rng.uniform(0, 1, n), rng.uniform(0, 3, n)
+    lam_re, lam_im = rng.uniform(1, 20, n), -rng.uniform(0, 0.3, n)
+    q = rng.uniform(0, 1, n) * np.exp(-1j * rng.uniform(0, np.pi, n))
+    for f, args in ((beam_exact.tip_response_scaled, (j, lam_im, lam_re, mu)),
+                    (beam_exact.tip_response_series, (j, mu, q.imag, q.real))):
+        whole = f(*args)
+        pieces = [f(*(a[s:s + 1000] for a in args)) for s in range(0, n, 1000)]
+        for k, out in enumerate(whole):
+            np.testing.assert_allclose(out, np.concatenate([p[k] for p in pieces]), rtol=1e-13, err_msg=f.__name__)
+        grid = f(args[0][:, None], *(a[None, :3] for a in args[1:]))  # (n, 3) batch, a genuine broadcast
+        for k, out in enumerate(grid):
+            assert out.shape == (n, 3)
+            np.testing.assert_allclose(out[:, 1], f(args[0], *(np.full(n, a[1]) for a in args[1:]))[k], rtol=1e-13)
