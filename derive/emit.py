@@ -10,7 +10,10 @@ A function whose entries are all polynomials in its arguments (the element matri
 multiples of a few monomials such as ``length**2*rho_a``) is emitted as a coefficient matrix, one
 row per entry and one column per monomial, times the stack of monomials: one matrix product per
 cache-sized block of the batch, written straight into the output (each output entry is written to
-memory once, and the few monomial rows of a block stay in cache).
+memory once, and the few monomial rows of a block stay in cache). A function marked ``blocked``
+(the exact beam's responses, called on 10^5-10^6 points) evaluates its intermediate terms a block
+at a time as well; ``definitions`` name terms computed once before the common subexpressions
+(``u = exp(-lam)`` rather than sympy's separate ``exp(-lam)`` and ``exp(-2 lam)``).
 
 ``trilayer derive`` writes the files into a temporary folder and swaps it in whole; ``trilayer
 derive --check`` compares them with the files on disk and prints a unified diff.
