@@ -1,7 +1,7 @@
 """Generic Quantitative Feedback Theory (QFT) toolkit for uncertain SISO plant families.
 
 Every workflow name is here, built from the modules' ``__all__`` (as python-control builds
-``control``):         
+``control``):
 
 ====================  =====================================================================
 module                concept
@@ -32,7 +32,10 @@ module                concept
 ``certify``           certified verification over a parameter box (:func:`certify_specs`)
 ``hardware_specs``    specs from hardware limits: noise effort, unmodelled dynamics
 ``cancellation``      the rule against cancelling lightly damped plant poles
-``plots``             Nichols charts and family plots
+``nichols_chart``     Nichols axes, M-contours, the critical point, label placement
+``nichols_plots``     templates, bounds, loops and the design chart on a Nichols chart
+``family_plots``      time responses and frequency checks of a family as envelopes
+``plots``             the three plot modules under their former name
 ``shaping_page``      the interactive loop-shaping page (HTML text; ``trilayer shape``)
 ``gallery``           textbook QFT problems, solved and verified by brute force
 ====================  =====================================================================
@@ -67,17 +70,20 @@ from .enclosures import *  # noqa: F401,F403
 from .certify import *  # noqa: F401,F403
 from .hardware_specs import *  # noqa: F401,F403
 from .cancellation import *  # noqa: F401,F403
-from .plots import *  # noqa: F401,F403
+from .nichols_chart import *  # noqa: F401,F403
+from .nichols_plots import *  # noqa: F401,F403
+from .family_plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (bound_table, cancellation, certify, checks, controller, delay, element_base, elements,
-               enclosures, families, gallery,
-               hardware_specs, horowitz, interval, iteration, loopshape, lp_cut, merit, plots, prefilter, realisation,
-               shaping_page, shaping_problem, shaping_verdict, simulation, specs, stability, templates, validation)
+from . import (bound_table, cancellation, certify, checks, controller, delay, element_base, elements, enclosures,
+               families, family_plots, gallery, hardware_specs, horowitz, interval, iteration, loopshape,
+               lp_cut, merit, nichols_chart, nichols_plots, plots, prefilter, realisation, shaping_page,
+               shaping_problem, shaping_verdict, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
 MODULES = (validation, interval, templates, specs, horowitz, element_base, elements, controller, realisation, families, delay,
-           stability, bound_table, merit, shaping_problem, lp_cut, shaping_verdict, loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation,
-           enclosures, certify, plots, shaping_page, gallery)
+           stability, bound_table, merit, shaping_problem, lp_cut, shaping_verdict, loopshape, iteration,
+           prefilter, simulation, checks, hardware_specs, cancellation, enclosures, certify, nichols_chart,
+           nichols_plots, family_plots, plots, shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]
