@@ -333,7 +333,7 @@ def fit_third_order_response(omega: Any, response: Any, q0: Any) -> tuple[numpy.
 
     Relative, frequency-weighted least squares: the error ``(Y_3 - Y)/|Y|`` at log-spaced
     frequencies, real and imaginary parts, by variable projection (poles by Levenberg-Marquardt
-    on ``log q``, residues linear): the nonlinear problem that Levy / Sanathanan-Koerner
+    on ``log q`` with the exact Golub-Pereyra Jacobian, residues linear): the nonlinear problem that Levy / Sanathanan-Koerner
     iterations with weight ``1/|Y|`` approximate, solved directly and without their
     ill-conditioned monomial basis. Real poles are assumed, as for every truncation of Eq. (9).
 
@@ -480,6 +480,9 @@ def golubev(p: Parameters | None = None, box: Mapping[str, float] | None = None,
     over the box), and the sweep and step fits place the two fast poles differently (about
     9 and 120 rad/s vs 13 and 290 rad/s for Table 1). :func:`trilayer.runtime.report.figures_admittance.fig5`
     shows both the hull and the fitted members.
+
+    The fits run on one BLAS thread (process-wide for the call): their linear algebra is small,
+    and the coefficients are then the same whatever the caller's thread count.
     """
     p = paper() if p is None else check_parameters(p)
     signals = tuple(signals)
