@@ -21,6 +21,7 @@ module                  concept
 ``closed_loop_bounds``  closed-form bounds of the closed-loop magnitude specs
 ``tracking_bounds``     tracking bounds (extreme pairs), enclosure bounds
 ``horowitz``            Horowitz bounds on the nominal open loop (:func:`bounds`, :func:`bound`)
+``element_base``        the :class:`Element` interface every controller element implements
 ``elements``            controller elements (gain, poles, zeros, lead-lag, notch, ...)
 ``controller``          the factored :class:`Controller` (a python-control citizen)
 ``realisation``         well-scaled state-space realisations
@@ -78,6 +79,7 @@ from .general_bounds import *  # noqa: F401,F403
 from .closed_loop_bounds import *  # noqa: F401,F403
 from .tracking_bounds import *  # noqa: F401,F403
 from .horowitz import *  # noqa: F401,F403
+from .element_base import *  # noqa: F401,F403
 from .elements import *  # noqa: F401,F403
 from .controller import *  # noqa: F401,F403
 from .realisation import *  # noqa: F401,F403
@@ -115,9 +117,9 @@ from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
 from . import (bound_checks, bound_table, bound_type, boundaries, box_plants, cancellation, certify,
                checks, closed_loop_bounds, controller, delay, delay_simulation, design_check,
-               discretisation, elements, enclosures, families, family_evaluator, family_plots,
-               frequency_checks, gallery, general_bounds, general_specs, hardware_specs, horowitz,
-               interval, interval_sets, iteration, loopshape, lp_cut, merit, nichols_chart,
+               discretisation, element_base, elements, enclosures, families, family_evaluator,
+               family_plots, frequency_checks, gallery, general_bounds, general_specs, hardware_specs,
+               horowitz, interval, interval_sets, iteration, loopshape, lp_cut, merit, nichols_chart,
                nichols_plots, plant_families, plots, prefilter, real_intervals, realisation,
                shaping_page, shaping_problem, shaping_verdict, simulation, spec_base, specs, stability,
                templates, time_metrics, time_signals, tracking_bounds, tracking_specs, validation)
@@ -125,11 +127,11 @@ from . import (bound_checks, bound_table, bound_type, boundaries, box_plants, ca
 #: The submodules, in workflow order.
 MODULES = (validation, interval, boundaries, templates, spec_base, specs, general_specs, tracking_specs,
            interval_sets, bound_checks, bound_type, general_bounds, closed_loop_bounds, tracking_bounds,
-           horowitz, elements, controller, realisation, family_evaluator, plant_families, families, delay,
-           stability, bound_table, merit, shaping_problem, lp_cut, shaping_verdict, loopshape, iteration,
-           prefilter, discretisation, time_signals, simulation, time_metrics, delay_simulation,
-           frequency_checks, design_check, checks, real_intervals, enclosures, box_plants, certify,
-           hardware_specs, cancellation, nichols_chart, nichols_plots, family_plots, plots, shaping_page,
-           gallery)
+           horowitz, element_base, elements, controller, realisation, family_evaluator, plant_families,
+           families, delay, stability, bound_table, merit, shaping_problem, lp_cut, shaping_verdict,
+           loopshape, iteration, prefilter, discretisation, time_signals, simulation, time_metrics,
+           delay_simulation, frequency_checks, design_check, checks, real_intervals, enclosures, box_plants,
+           certify, hardware_specs, cancellation, nichols_chart, nichols_plots, family_plots, plots,
+           shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]
