@@ -27,16 +27,18 @@ def test_notebook_is_stored_without_outputs(path):
             assert not cell.outputs and cell.execution_count is None, f"{path.name}: strip the outputs"
 
 
-#: Notebooks that read the suite's automatic design from ``TRILAYER_DESIGN_JSON`` (the
-#: ``saved_design`` fixture of tests/conftest.py) instead of designing again.
-USES_DESIGN = {"qft_actuator.ipynb"}
+#: Notebooks that read the suite's designs instead of designing again: environment variable and
+#: the fixture of tests/conftest.py that writes the file it names.
+USES_DESIGN = {"qft_actuator.ipynb": ("TRILAYER_DESIGN_JSON", "saved_design"),
+               "qft_gallery.ipynb": ("TRILAYER_GALLERY_JSON", "saved_gallery")}
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
 def test_notebook_executes(path, monkeypatch, request):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     if path.name in USES_DESIGN:
-        monkeypatch.setenv("TRILAYER_DESIGN_JSON", str(request.getfixturevalue("saved_design")))
+        variable, fixture = USES_DESIGN[path.name]
+        monkeypatch.setenv(variable, str(request.getfixturevalue(fixture)))
     notebook = nbformat.read(path, as_version=4)
     notebook.cells.insert(0, nbformat.v4.new_code_cell(CHECKOUT))
     client = nbclient.NotebookClient(notebook, timeout=600, kernel_name="python3",

@@ -19,13 +19,11 @@ from trilayer.runtime.qft import gallery
 
 
 @pytest.fixture(scope="module")
-def designs():
-    return {}
+def designs(gallery_designs):
+    return gallery_designs  # gallery_design of every problem, once per test run (tests/conftest.py)
 
 
 def _design(designs, name):
-    if name not in designs:
-        designs[name] = gallery.gallery_design(gallery.gallery_problem(name))
     return designs[name]
 
 
