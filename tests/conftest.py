@@ -13,6 +13,7 @@ workers finish together.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import pathlib
@@ -36,6 +37,61 @@ HEAVY_FIRST = ("test_reproduce.py", "test_bench.py", "test_qft_gallery.py", "tes
 #: Tests that are independent of each other and of any module-scoped fixture, each long enough to
 #: be scheduled on its own (a notebook run in a fresh kernel), rather than with its whole file.
 ON_THEIR_OWN = ("test_notebooks.py::test_notebook_executes",)
+
+
+#: Test files run with the BLAS threads of ``trilayer reproduce`` (the library defaults) on an
+#: xdist worker, every other file with one thread (:func:`pytest_configure`): the actuator's
+#: automatic design depends on the thread count (README), and these files compute it inside.
+REPRODUCE_THREADS = ("test_reproduce.py",)
+
+#: The BLAS thread settings this process started with (``threadpool_info()``), which ``trilayer
+#: reproduce`` uses; None outside an xdist worker, where nothing is changed.
+_DEFAULT_THREADS: list[dict[str, Any]] | None = None
+_ONE_THREAD: Any = None
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """On an xdist worker: one BLAS thread, here and in every child process (notebook kernels,
+    the CLI and bench subprocesses). Two workers fill the two cores; a second BLAS thread per
+    worker only competes with the other worker (OpenBLAS threads spin while they wait: up to 2x
+    the CPU seconds of a test measured under load). The defaults stay recorded for
+    :func:`reproduce_threads`."""
+    global _DEFAULT_THREADS, _ONE_THREAD
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:
+        return
+    import numpy  # noqa: F401  (load both BLAS libraries, numpy's and scipy's, before limiting)
+    import scipy.linalg  # noqa: F401
+    import threadpoolctl
+
+    _DEFAULT_THREADS = threadpoolctl.threadpool_info()
+    _ONE_THREAD = threadpoolctl.threadpool_limits(limits=1, user_api="blas")
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
+@contextlib.contextmanager
+def reproduce_threads():
+    """The BLAS threads ``trilayer reproduce`` runs with (the defaults) for the ``with`` block."""
+    if _DEFAULT_THREADS is None:
+        yield
+        return
+    import threadpoolctl
+
+    saved = os.environ.pop("OPENBLAS_NUM_THREADS")
+    try:
+        with threadpoolctl.threadpool_limits(limits=_DEFAULT_THREADS):
+            yield
+    finally:
+        os.environ["OPENBLAS_NUM_THREADS"] = saved
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _blas_threads_of_reproduce(request):
+    """:func:`reproduce_threads` around every test (and module fixture) of :data:`REPRODUCE_THREADS`."""
+    if request.path.name not in REPRODUCE_THREADS:
+        yield
+        return
+    with reproduce_threads():
+        yield
 
 
 #: Workers for a run of the suite (the development machine and CI have two cores).
@@ -113,11 +169,15 @@ def actuator_problem():
 
 @pytest.fixture(scope="session")
 def actuator_design(actuator_problem, tmp_path_factory):
-    """``automatic_design(actuator_problem)``, designed once per test run (BLAS threads as in
-    ``trilayer reproduce``: nothing here changes them)."""
+    """``automatic_design(actuator_problem)``, designed once per test run, with the BLAS threads
+    of ``trilayer reproduce``."""
     from trilayer.runtime.paper import actuator_control as ac
 
-    return once_per_run(tmp_path_factory, "actuator_design", lambda: ac.automatic_design(actuator_problem))
+    def design():
+        with reproduce_threads():
+            return ac.automatic_design(actuator_problem)
+
+    return once_per_run(tmp_path_factory, "actuator_design", design)
 
 
 @pytest.fixture(scope="session")

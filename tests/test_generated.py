@@ -17,7 +17,7 @@ from trilayer.generated import admittance_series, beam_element  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
-SEEDS = ("0", "1", "4242")
+SEEDS = ("0", "4242")  # and this process's own (random) seed: emit.render() below
 
 
 @pytest.fixture(scope="module")
@@ -53,6 +53,8 @@ def test_output_is_byte_identical_across_hash_seeds(regenerated):
     reference = _files(regenerated[SEEDS[0]])
     for seed in SEEDS[1:]:
         assert _files(regenerated[seed]) == reference, f"PYTHONHASHSEED={seed} changed the emitted code"
+    here = {name: text for name, text in emit.render().items() if name.endswith(".py")}
+    assert here == reference, "this process's hash seed changed the emitted code"
 
 
 def test_every_file_has_the_header_and_no_dates():
