@@ -76,12 +76,13 @@ def reproduce_threads():
         return
     import threadpoolctl
 
-    saved = os.environ.pop("OPENBLAS_NUM_THREADS")
+    saved = os.environ.pop("OPENBLAS_NUM_THREADS", None)
     try:
         with threadpoolctl.threadpool_limits(limits=_DEFAULT_THREADS):
             yield
     finally:
-        os.environ["OPENBLAS_NUM_THREADS"] = saved
+        if saved is not None:
+            os.environ["OPENBLAS_NUM_THREADS"] = saved
 
 
 @pytest.fixture(scope="module", autouse=True)
