@@ -26,17 +26,46 @@ import pytest
 #: seconds in a serial run of the suite (quiet machine, ``--durations``); they are handed to the
 #: xdist workers first (longest processing time first), everything else after them in collection
 #: order. An entry missing here only costs balance, never correctness.
-HEAVY_FIRST = ("test_reproduce.py", "test_bench.py", "test_qft_gallery.py", "test_generated.py",
-               "test_notebooks.py::test_notebook_executes[qft_gallery.ipynb]",
-               "test_actuator_control.py",
-               "test_notebooks.py::test_notebook_executes[qft_actuator.ipynb]",
-               "test_qft_loopshape.py", "test_certify.py", "test_shaping_page.py",
-               "test_notebooks.py::test_notebook_executes[closed_forms.ipynb]", "test_buildable.py",
-               "test_report_browser.py", "test_robustness_api.py", "test_notebooks.py::test_notebook_executes")
+HEAVY_FIRST = ("test_reproduce.py", "test_qft_gallery.py", "test_bench.py", "test_generated.py",
+               "test_actuator_control.py", "test_qft_loopshape.py", "test_certify.py",
+               "test_shaping_page.py", "test_notebooks.py::test_notebook_executes[closed_forms.ipynb]",
+               "test_buildable.py", "test_report_browser.py", "test_robustness_api.py",
+               "test_notebooks.py::test_notebook_executes")
 
 #: Tests that are independent of each other and of any module-scoped fixture, each long enough to
 #: be scheduled on its own (a notebook run in a fresh kernel), rather than with its whole file.
 ON_THEIR_OWN = ("test_notebooks.py::test_notebook_executes",)
+
+#: Tests scheduled with another file (same worker, after that file's tests): the notebooks that
+#: read a design which those tests compute, so that no worker waits on the other's file lock.
+GROUP_WITH = {"test_notebooks.py::test_notebook_executes[qft_gallery.ipynb]": "test_qft_gallery.py",
+              "test_notebooks.py::test_notebook_executes[qft_actuator.ipynb]": "test_actuator_control.py"}
+
+
+def _under_tests(item: pytest.Item) -> str:
+    return item.nodeid.split("tests/", 1)[-1]
+
+
+def _rank(item: pytest.Item) -> int:
+    node = _under_tests(item)
+    return next((i for i, prefix in enumerate(HEAVY_FIRST) if node.startswith(prefix)), len(HEAVY_FIRST))
+
+
+def _group(item: pytest.Item) -> str:
+    node = _under_tests(item)
+    if node in GROUP_WITH:
+        return GROUP_WITH[node]
+    return node if any(node.startswith(prefix) for prefix in ON_THEIR_OWN) else item.path.name
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Order the heavy tests first and group the tests for ``--dist loadgroup``: one group per
+    file (a module-scoped fixture is then computed by one worker only), except :data:`ON_THEIR_OWN`
+    and :data:`GROUP_WITH`. The order inside a file is kept (the sort is stable); a group's tests
+    run in this order."""
+    items.sort(key=_rank)
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(_group(item)))
 
 
 #: Test files run with the BLAS threads of ``trilayer reproduce`` (the library defaults) on an
@@ -106,26 +135,6 @@ def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
         return int(os.environ["PYTEST_XDIST_AUTO_NUM_WORKERS"])
     files = {str(arg).split("::")[0] for arg in config.args}
     return 0 if len(files) == 1 and next(iter(files)).endswith(".py") else WORKERS
-
-
-def _under_tests(item: pytest.Item) -> str:
-    return item.nodeid.split("tests/", 1)[-1]
-
-
-def _rank(item: pytest.Item) -> int:
-    node = _under_tests(item)
-    return next((i for i, prefix in enumerate(HEAVY_FIRST) if node.startswith(prefix)), len(HEAVY_FIRST))
-
-
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Order the heavy tests first and group the tests for ``--dist loadgroup``: one group per
-    file (a module-scoped fixture is then computed by one worker only), except each test of
-    :data:`ON_THEIR_OWN`. The order inside a file is kept (the sort is stable)."""
-    items.sort(key=_rank)
-    for item in items:
-        node = _under_tests(item)
-        own = any(node.startswith(prefix) for prefix in ON_THEIR_OWN)
-        item.add_marker(pytest.mark.xdist_group(node if own else item.path.name))
 
 
 def once_per_run(tmp_path_factory: pytest.TempPathFactory, name: str, compute: Callable[[], Any]) -> Any:
