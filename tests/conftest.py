@@ -68,11 +68,6 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         item.add_marker(pytest.mark.xdist_group(_group(item)))
 
 
-#: Test files run with the BLAS threads of ``trilayer reproduce`` (the library defaults) on an
-#: xdist worker, every other file with one thread (:func:`pytest_configure`): the actuator's
-#: automatic design depends on the thread count (README), and these files compute it inside.
-REPRODUCE_THREADS = ("test_reproduce.py",)
-
 #: The BLAS thread settings this process started with (``threadpool_info()``), which ``trilayer
 #: reproduce`` uses; None outside an xdist worker, where nothing is changed.
 _DEFAULT_THREADS: list[dict[str, Any]] | None = None
@@ -83,8 +78,9 @@ def pytest_configure(config: pytest.Config) -> None:
     """On an xdist worker: one BLAS thread, here and in every child process (notebook kernels,
     the CLI and bench subprocesses). Two workers fill the two cores; a second BLAS thread per
     worker only competes with the other worker (OpenBLAS threads spin while they wait: up to 2x
-    the CPU seconds of a test measured under load). The defaults stay recorded for
-    :func:`reproduce_threads`."""
+    the CPU seconds of a test measured under load). The results do not depend on it (the loop
+    shaper runs on one thread anyway; test_actuator_control checks the actuator's design with one
+    thread against the session's). The defaults stay recorded for :func:`reproduce_threads`."""
     global _DEFAULT_THREADS, _ONE_THREAD
     if os.environ.get("PYTEST_XDIST_WORKER") is None:
         return
@@ -99,7 +95,8 @@ def pytest_configure(config: pytest.Config) -> None:
 
 @contextlib.contextmanager
 def reproduce_threads():
-    """The BLAS threads ``trilayer reproduce`` runs with (the defaults) for the ``with`` block."""
+    """The BLAS threads a plain ``trilayer reproduce`` runs with (the library defaults) for the
+    ``with`` block; a no-op outside an xdist worker."""
     if _DEFAULT_THREADS is None:
         yield
         return
@@ -112,16 +109,6 @@ def reproduce_threads():
     finally:
         if saved is not None:
             os.environ["OPENBLAS_NUM_THREADS"] = saved
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _blas_threads_of_reproduce(request):
-    """:func:`reproduce_threads` around every test (and module fixture) of :data:`REPRODUCE_THREADS`."""
-    if request.path.name not in REPRODUCE_THREADS:
-        yield
-        return
-    with reproduce_threads():
-        yield
 
 
 #: Workers for a run of the suite (the development machine and CI have two cores).
@@ -180,7 +167,8 @@ def actuator_problem():
 @pytest.fixture(scope="session")
 def actuator_design(actuator_problem, tmp_path_factory):
     """``automatic_design(actuator_problem)``, designed once per test run, with the BLAS threads
-    of ``trilayer reproduce``."""
+    of a plain ``trilayer reproduce`` (the library defaults, also on an xdist worker): the test
+    that designs with one thread compares its design with this one."""
     from trilayer.runtime.paper import actuator_control as ac
 
     def design():
