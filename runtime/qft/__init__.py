@@ -11,6 +11,7 @@ module                concept
 ``templates``         templates: value sets of a plant family at chosen frequencies
 ``specs``             the one spec model (closed-loop, tracking, general, step) and tolerance models
 ``horowitz``          Horowitz bounds on the nominal open loop (:func:`bounds`, :func:`bound`)
+``element_base``      the :class:`Element` interface every controller element implements
 ``elements``          controller elements (gain, poles, zeros, lead-lag, notch, ...)
 ``controller``        the factored :class:`Controller` (a python-control citizen)
 ``realisation``       well-scaled state-space realisations
@@ -48,6 +49,7 @@ from .interval import *  # noqa: F401,F403
 from .templates import *  # noqa: F401,F403
 from .specs import *  # noqa: F401,F403
 from .horowitz import *  # noqa: F401,F403
+from .element_base import *  # noqa: F401,F403
 from .elements import *  # noqa: F401,F403
 from .controller import *  # noqa: F401,F403
 from .realisation import *  # noqa: F401,F403
@@ -73,13 +75,13 @@ from .nichols_plots import *  # noqa: F401,F403
 from .family_plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (bound_table, cancellation, certify, checks, controller, delay, elements, enclosures,
+from . import (bound_table, cancellation, certify, checks, controller, delay, element_base, elements, enclosures,
                families, family_plots, gallery, hardware_specs, horowitz, interval, iteration, loopshape,
                lp_cut, merit, nichols_chart, nichols_plots, plots, prefilter, realisation, shaping_page,
                shaping_problem, shaping_verdict, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
-MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
+MODULES = (validation, interval, templates, specs, horowitz, element_base, elements, controller, realisation, families, delay,
            stability, bound_table, merit, shaping_problem, lp_cut, shaping_verdict, loopshape, iteration,
            prefilter, simulation, checks, hardware_specs, cancellation, enclosures, certify, nichols_chart,
            nichols_plots, family_plots, plots, shaping_page, gallery)
