@@ -17,7 +17,7 @@ from trilayer.generated import admittance_series, beam_element  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
-SEEDS = ("0", "1", "4242")
+SEEDS = ("0", "4242")  # and this process's own (random) seed: emit.render() below
 
 
 @pytest.fixture(scope="module")
@@ -53,6 +53,8 @@ def test_output_is_byte_identical_across_hash_seeds(regenerated):
     reference = _files(regenerated[SEEDS[0]])
     for seed in SEEDS[1:]:
         assert _files(regenerated[seed]) == reference, f"PYTHONHASHSEED={seed} changed the emitted code"
+    here = {name: text for name, text in emit.render().items() if name.endswith(".py")}
+    assert here == reference, "this process's hash seed changed the emitted code"
 
 
 def test_every_file_has_the_header_and_no_dates():
@@ -135,7 +137,7 @@ def _reference(fn, arguments):
     broadcast = {k: np.broadcast_to(v, batch) for k, v in arguments.items()}
     results = []
     for out in fn.outputs:
-        compiled = [(index, sympy.lambdify(names, expr, "mpmath")) for index, expr in out.entries()]
+        compiled = [(index, sympy.lambdify(names, fn.in_arguments(expr), "mpmath")) for index, expr in out.entries()]
         kind = complex if out.complex else float  # complex outputs: the exact beam's responses
         ref = np.empty(out.shape + batch, dtype=kind)
         for index, f in compiled:
@@ -248,3 +250,75 @@ def test_nonnegative_and_real_arguments_are_checked_by_their_own_rule():
     assert beam_element.shape_functions(1.0, -0.5).shape == (4,)  # any finite position
     with pytest.raises(ValueError, match="'x' must be finite, got nan"):
         beam_element.shape_functions(1.0, np.nan)
+
+
+# --- polynomial outputs: coefficient matrix times monomials, block by block ---------------------
+
+def test_polynomial_functions_over_several_blocks_equal_sympy_lambdify(derived):
+    # more than two blocks of the batch (the last one partial), one argument a broadcast scalar
+    # and one a genuine broadcast (n, 1) x (1, 3): every block and the flattening are exercised
+    from trilayer.generated import _support
+
+    rng = np.random.default_rng(11)
+    n = 2 * _support.BLOCK + 123
+    length, rho_a, EI, tip_mass = (rng.uniform(0.5, 2.0, n) for _ in range(4))
+    x = rng.uniform(0.0, 1.0, n) * length
+    cases = [("element_mass", (length, rho_a)), ("element_stiffness", (2.0, length)),
+             ("tip_mass_matrix", (length, tip_mass)), ("shape_functions", (length, x)),
+             ("element_mass", (length[:, None], rho_a[None, :3]))]
+    for name, arguments in cases:
+        fn = derived[("beam_element", name)]
+        generated = getattr(beam_element, name)(*arguments)
+        batch = np.broadcast_shapes(*(np.shape(a) for a in arguments))
+        reference = np.empty(generated.shape)
+        for index, expr in fn.outputs[0].entries():  # each entry by sympy.lambdify, broadcast
+            reference[index] = sympy.lambdify([a.symbol for a in fn.arguments], expr, "numpy")(*arguments)
+        assert generated.shape == fn.outputs[0].shape + batch
+        scale = np.max(np.abs(reference))
+        np.testing.assert_allclose(generated, reference, rtol=1e-13, atol=1e-15 * scale, err_msg=name)
+
+
+def test_polynomial_functions_of_an_empty_batch_are_empty():
+    assert beam_element.element_mass(np.ones(0), 1.0).shape == (4, 4, 0)
+
+
+def test_a_term_that_overflows_float64_raises_instead_of_nan():
+    # finite, positive arguments whose EI / length**3 overflows: a zero coefficient times inf
+    # would be NaN in the other entries, so the generated code refuses
+    with pytest.raises(ValueError, match=r"element_stiffness: the arguments make a term of the result leave float64"):
+        beam_element.element_stiffness(np.array([1.0, 1e300]), np.array([1.0, 1e-5]))
+    assert np.geterr()["over"] == "warn"  # the error state is restored
+
+
+def test_polynomial_form_is_chosen_only_where_it_applies(derived):
+    forms = {name: emit._polynomial(fn) is not None for (module, name), fn in derived.items()
+             if module == "beam_element"}
+    assert forms == {"flexural_rigidity": False, "mass_per_length": False, "shape_functions": True,
+                     "element_mass": True, "element_stiffness": True, "tip_mass_matrix": True,
+                     "moment_load": False}
+    mass = emit._polynomial(derived[("beam_element", "element_mass")])
+    assert [str(m) for m in mass.monomials] == ["length*rho_a", "length**2*rho_a", "length**3*rho_a"]
+    assert mass.coefficients["mass"][0] == (sympy.Rational(13, 35), 0, 0)
+
+
+def test_blocked_functions_put_every_block_in_its_place():
+    # the exact beam's responses are evaluated a block of the batch at a time: over several
+    # blocks (and a broadcast batch) they equal the same function on small pieces (to rounding:
+    # numpy's SIMD loops round the tail of an array differently from its body)
+    from trilayer.generated import _support, beam_exact
+
+    rng = np.random.default_rng(5)
+    n = 2 * _support.BLOCK + 37
+    j, mu = rng.uniform(0, 1, n), rng.uniform(0, 3, n)
+    lam_re, lam_im = rng.uniform(1, 20, n), -rng.uniform(0, 0.3, n)
+    q = rng.uniform(0, 1, n) * np.exp(-1j * rng.uniform(0, np.pi, n))
+    for f, args in ((beam_exact.tip_response_scaled, (j, lam_im, lam_re, mu)),
+                    (beam_exact.tip_response_series, (j, mu, q.imag, q.real))):
+        whole = f(*args)
+        pieces = [f(*(a[s:s + 1000] for a in args)) for s in range(0, n, 1000)]
+        for k, out in enumerate(whole):
+            np.testing.assert_allclose(out, np.concatenate([p[k] for p in pieces]), rtol=1e-13, err_msg=f.__name__)
+        grid = f(args[0][:, None], *(a[None, :3] for a in args[1:]))  # (n, 3) batch, a genuine broadcast
+        for k, out in enumerate(grid):
+            assert out.shape == (n, 3)
+            np.testing.assert_allclose(out[:, 1], f(args[0], *(np.full(n, a[1]) for a in args[1:]))[k], rtol=1e-13)

@@ -116,7 +116,8 @@ def _seed_structure(prob: ControlProblem) -> Controller:
 
 def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | None = None,
                      structure: Controller | None = None, n_starts: int = 3,
-                     margin_db: float = 0.5, max_rounds: int = 3, later_starts: int = 1) -> Design:
+                     margin_db: float = 0.5, max_rounds: int = 3, later_starts: int = 1,
+                     maxiter: int = 1500) -> Design:
     """Design ``G`` by automatic QFT loop shaping and ``F`` by automatic prefilter design.
 
     Steps: templates of :attr:`ControlProblem.design_family` at :data:`DESIGN_OMEGA`; bounds
@@ -148,6 +149,15 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     max_rounds : int
         loop-shaping rounds: after each, the dense family is checked and the frequencies where
         a member fails are added to the design frequencies.
+    maxiter : int
+        evaluation budget of each refinement start. On this problem the Nelder-Mead polish
+        spends whatever it is given, and the end point moves with the budget as with any
+        change of path. Measured (after the secular FEM eigen-solver): 1500 meets all seven
+        specs on the dense sampling (cost of feedback 1.37e9, |G(j 1e5)| 2.3e7 V/mm); 2000 and
+        3000 meet the frequency specs and stability (costs 7.9e8, 1.15e9) but leave step
+        responses of members near 30 mg with overshoots of 4.9 and 135 (a closed-loop pair next
+        to the complex zeros, which sit at 24.8 rad/s, the lowest first-mode frequency): the
+        step specs are only judged after the loop is fixed (:func:`_prefilter`).
 
     Returns
     -------
@@ -182,7 +192,7 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     rounds = qft.iterate_loop_shaping(lambda omega: design_bounds(prob, omega), prob.nominal.member(0),
                                       check_family, prob.frequency_specs, w, ctrl, initial_bounds=bset,
                                       max_rounds=max_rounds, fixed=fixed, use_lp=use_lp, n_starts=n_starts,
-                                      later_starts=later_starts, margin_db=margin_db,
+                                      later_starts=later_starts, margin_db=margin_db, maxiter=maxiter,
                                       progress=lambda line: say(f"{line} ({time.perf_counter() - t0:.1f} s)"))
     res, w, bset, worst, round_ = rounds.loop, rounds.omega, rounds.bounds, rounds.worst, rounds.rounds - 1
     G = res.controller
@@ -265,14 +275,15 @@ def _prefilter(prob: ControlProblem, G: Controller, members: _plant.PlantFamily)
         pre = design_prefilter(T_all[:, keep], w, prob.tracking.lower, prob.tracking.upper,
                                dc_gain=1.0, max_order=4, margin_db=0.05)
         base = pre.prefilter.elements + notch.elements
+        final = None  # the loops' DC gain: the roll-off poles (unit DC gain) leave it alone
         for w_r in ROLL_OFF:
             F = Controller(base + ((RealPole(w_r), RealPole(w_r)) if w_r else ()))
             loops = closed_loop_family(fam, G, F)
             res = simulate_family(loops, STEP_TIME, reference=1.0)
             if not np.all(np.isfinite(res.output)):
                 continue
-            m = qft.step_metrics(STEP_TIME, res.output, loops.dcgain()[0, 0], 1.0,
-                                      spec.settling_band)
+            final = loops.dcgain()[0, 0] if final is None else final
+            m = qft.step_metrics(STEP_TIME, res.output, final, 1.0, spec.settling_band)
             ok = (m.overshoot.max() <= 0.95 * spec.overshoot
                   and m.settling_time.max() <= 0.95 * spec.settling_time)
             key = (not ok, float(np.abs(res.control).max()) if ok else float(m.settling_time.max()))
