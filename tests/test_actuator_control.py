@@ -315,3 +315,48 @@ def test_automatic_design_passes_its_dense_check_with_one_blas_thread(prob, auto
     total = 2.0 * step.sum(axis=1) - np.pi
     encirclements = np.rint(-total / (2 * np.pi)).astype(int)
     assert np.all(encirclements == 0), dict(zip(f1[pick][encirclements != 0], encirclements[encirclements != 0]))
+
+
+def _fourier_step(members, G, F, t):
+    """Unit-step response of ``F T`` from its frequency response alone (no state space):
+    ``y(t) = (2/pi) int_0^inf Re(F T)(j w) sin(w t) / w dw`` for a causal stable loop,
+    trapezoid rule on 0..2000 rad/s in 0.005 rad/s steps (the lightly damped closed-loop
+    pairs near 25 rad/s are 1.5 rad/s wide) and a geometric grid up to 1e8 rad/s. Checked
+    against a 40-digit ``mpmath.expm`` of the closed loop to 1e-7 on the two members below."""
+    w = np.concatenate([np.linspace(0.0, 2000.0, 400001)[1:], np.geomspace(2000.0, 1e8, 200001)[1:]])
+    from trilayer.runtime.qft import closed_loop_response
+
+    H = closed_loop_response(members.response(w), G, w) * F.at_omega(w)[None]
+    wf = np.concatenate([[0.0], w])
+    g = [np.concatenate([np.full((H.shape[0], 1), x), H.real * np.sin(w * x) / w], axis=1) for x in t]
+    return np.stack([2.0 / np.pi * np.trapezoid(v, wf, axis=1) for v in g], axis=1)
+
+
+@pytest.mark.xfail(strict=True, reason="DEFECT in qft.simulation (not the design): the double "
+                   "matrix exponential of this stiff, non-normal closed loop loses its slow "
+                   "modes (spectral radius of phi 1.02 with every pole at Re <= -0.9), so the "
+                   "step specs of maxiter 2000/3000 designs fail on simulation error")
+def test_step_simulation_of_a_maxiter_2000_design_matches_a_frequency_domain_reference(prob):
+    """The 'fragile step specs' of issue 12: main's ``automatic_design(prob, maxiter=2000)``
+    (commit 401df6c, written out here) meets every frequency spec and is stable, yet its
+    simulated steps overshoot by 4.9 (3000: 135). The step responses of the 30 mg and 0 mg
+    vertex members, from the frequency response alone (:func:`_fourier_step`), settle
+    (y(1.2 s) within 0.3 % of 1); the state-space simulation must agree to 1e-3."""
+    from trilayer.runtime.qft import (ComplexPole, ComplexZero, Controller, Gain, Integrator,
+                                      RealPole, RealZero, closed_loop_family, simulate_family)
+    zc = ComplexZero(24.822658403325356, 0.04064630123176645)
+    G = Controller((Gain(61.19705301560856), Integrator(1), RealZero(5.999999999999999), zc,
+                    RealZero(312.3758412596645), RealZero(11367.41218551301),
+                    RealPole(137.77276435391562), RealPole(2593.392693463695),
+                    RealPole(1439803.218498759), RealPole(444975.56926316314),
+                    RealPole(383350.40720213536)))
+    F = Controller((Gain(1.0), RealPole(12.849814378638612), zc, ComplexPole(zc.omega_n, 0.7),
+                    RealPole(60.0), RealPole(60.0)))
+    f1 = prob.family.beam.omega[0][:prob.n_vertices]
+    members = prob.family.subset(np.array([int(np.argmin(f1)), int(np.argmax(f1))]))
+    t_check = (0.2, 0.4, 0.8, 1.2)
+    ref = _fourier_step(members, G, F, t_check)
+    assert np.all(np.abs(ref[:, -1] - 1.0) < 3e-3)     # the true responses have settled
+    sim = simulate_family(closed_loop_family(members, G, F), ac.STEP_TIME, reference=1.0)
+    idx = [int(np.argmin(np.abs(ac.STEP_TIME - x))) for x in t_check]
+    np.testing.assert_allclose(sim.output[:, idx], ref, atol=1e-3)

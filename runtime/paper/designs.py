@@ -154,10 +154,13 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
         spends whatever it is given, and the end point moves with the budget as with any
         change of path. Measured (after the secular FEM eigen-solver): 1500 meets all seven
         specs on the dense sampling (cost of feedback 1.37e9, |G(j 1e5)| 2.3e7 V/mm); 2000 and
-        3000 meet the frequency specs and stability (costs 7.9e8, 1.15e9) but leave step
-        responses of members near 30 mg with overshoots of 4.9 and 135 (a closed-loop pair next
-        to the complex zeros, which sit at 24.8 rad/s, the lowest first-mode frequency): the
-        step specs are only judged after the loop is fixed (:func:`_prefilter`).
+        3000 meet the frequency specs and stability (costs 7.9e8, 1.15e9) but their simulated
+        steps overshoot by 4.9 and 135. That is a simulation defect, not the design:
+        :func:`~trilayer.runtime.qft.simulation.simulate_family`'s double-precision matrix
+        exponential of these stiff, non-normal closed loops has spectral radius 1.02 on the
+        1 ms step (433-448 of 628 members) while every pole has ``Re <= -0.9``; a frequency-domain
+        step reference and a 40-digit ``mpmath.expm`` show settled responses (see
+        ``test_step_simulation_of_a_maxiter_2000_design_matches_a_frequency_domain_reference``).
 
     Returns
     -------
