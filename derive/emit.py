@@ -6,6 +6,15 @@ first and whose batch axes (the broadcast shape of the arguments) come last. Com
 subexpressions are shared through ``sympy.cse(order="canonical")`` and printed with sympy's
 NumPy printer, so the output is byte-identical for any ``PYTHONHASHSEED``.
 
+A function whose entries are all polynomials in its arguments (the element matrices: exact
+multiples of a few monomials such as ``length**2*rho_a``) is emitted as a coefficient matrix, one
+row per entry and one column per monomial, times the stack of monomials: one matrix product per
+cache-sized block of the batch, written straight into the output (each output entry is written to
+memory once, and the few monomial rows of a block stay in cache). A function marked ``blocked``
+(the exact beam's responses, called on 10^5-10^6 points) evaluates its intermediate terms a block
+at a time as well; ``definitions`` name terms computed once before the common subexpressions
+(``u = exp(-lam)`` rather than sympy's separate ``exp(-lam)`` and ``exp(-2 lam)``).
+
 ``trilayer derive`` writes the files into a temporary folder and swaps it in whole; ``trilayer
 derive --check`` compares them with the files on disk and prints a unified diff.
 """
@@ -100,18 +109,37 @@ class Function:
     doc: str
     arguments: tuple[Argument, ...]
     outputs: tuple[Output, ...]
+    #: named terms computed first, in order, ``(symbol, expression)``: the outputs may use them
+    #: (the exact beam's ``u = exp(-lam)``: one exponential where sympy would write several)
+    definitions: tuple[tuple[sympy.Symbol, sympy.Expr], ...] = ()
+    #: evaluate a cache-sized block of the batch at a time, so that the intermediate terms stay in
+    #: cache (for functions called on 10^5-10^6 points: the exact beam's responses, about 2x faster)
+    blocked: bool = False
 
     def __post_init__(self) -> None:
         names = [a.name for a in self.arguments]
         if names != sorted(names):
             raise ValueError(f"{self.name}: arguments must be sorted, got {names}")
         covered = {a.symbol for a in self.arguments}
+        for symbol, expr in self.definitions:
+            missing = expr.free_symbols - covered
+            if missing:
+                raise ValueError(f"{self.name}: definition of {symbol} uses symbols "
+                                 f"{sorted(map(str, missing))} that are not arguments or earlier definitions")
+            covered.add(symbol)
         for out in self.outputs:
             for _, expr in out.entries():
                 missing = expr.free_symbols - covered
                 if missing:
                     raise ValueError(f"{self.name}: output {out.name!r} uses symbols "
                                      f"{sorted(map(str, missing))} that are not arguments")
+
+
+    def in_arguments(self, expr: sympy.Expr) -> sympy.Expr:
+        """``expr`` with the definitions substituted: in the arguments alone."""
+        for symbol, value in reversed(self.definitions):
+            expr = expr.subs(symbol, value)
+        return expr
 
 
 @dataclass(frozen=True)
@@ -147,8 +175,7 @@ class _Printer(NumPyPrinter):
         return super()._print_Pow(expr, rational=rational)
 
 
-def _render_function(fn: Function) -> str:
-    printer = _Printer()  # exact rationals print as p/q literals
+def _signature_and_docstring(fn: Function) -> list[str]:
     args = ", ".join(f"{a.name}: ArrayLike" for a in fn.arguments)
     returns = ("numpy.ndarray" if len(fn.outputs) == 1
                else f"tuple[{', '.join('numpy.ndarray' for _ in fn.outputs)}]")
@@ -171,22 +198,186 @@ def _render_function(fn: Function) -> str:
                       for kind in ("positive", "nonnegative")
                       if any(a.domain == kind for a in fn.arguments))
     lines.append(f'    ({targets}), batch = broadcast_arguments("{fn.name}", dict({kwargs}){domains})')
+    return lines
 
+
+def _allocations(fn: Function) -> list[str]:
+    lines = []
+    for out in fn.outputs:
+        dtype = ", dtype=complex" if out.complex else ""
+        lines.append(f"    {out.name} = numpy.empty({out.shape!r} + batch{dtype})")
+    return lines
+
+
+def _render_direct(fn: Function) -> str:
+    """Common subexpressions as temporaries, then each entry assigned from its expression."""
+    printer = _Printer()  # exact rationals print as p/q literals
+    lines = _signature_and_docstring(fn)
+    body = []
+    if fn.definitions:
+        body.append("# Definitions")
+        body += [f"{symbol.name} = {printer.doprint(value)}" for symbol, value in fn.definitions]
     entries = [(out, index, expr) for out in fn.outputs for index, expr in out.entries()]
     replacements, reduced = sympy.cse([e for _, _, e in entries], order="canonical",
                                       symbols=sympy.numbered_symbols("t"))
     if replacements:
-        lines.append("    # Intermediate terms (common subexpressions)")
-        lines += [f"    {name} = {printer.doprint(value)}" for name, value in replacements]
-    lines.append("    # Outputs")
-    for out in fn.outputs:
-        dtype = ", dtype=complex" if out.complex else ""
-        lines.append(f"    {out.name} = numpy.empty({out.shape!r} + batch{dtype})")
+        body.append("# Intermediate terms (common subexpressions)")
+        body += [f"{name} = {printer.doprint(value)}" for name, value in replacements]
+    suffix = "_block" if fn.blocked else ""
+    assignments = []
     for (out, index, _), expr in zip(entries, reduced):
         where = f"[{', '.join(map(str, index))}]" if index else "[...]"
-        lines.append(f"    {out.name}{where} = {printer.doprint(expr)}")
+        assignments.append(f"{out.name}{suffix}{where} = {printer.doprint(expr)}")
+    if not fn.blocked:
+        lines += [f"    {line}" for line in body] + ["    # Outputs"] + _allocations(fn)
+        lines += [f"    {line}" for line in assignments]
+    else:
+        names = [a.name for a in fn.arguments]
+        targets = ", ".join(names) + ("," if len(names) == 1 else "")
+        blocks = ", ".join(f"{out.name}_block" for out in fn.outputs) + ("," if len(fn.outputs) == 1 else "")
+        outputs = ", ".join(out.name for out in fn.outputs) + ("," if len(fn.outputs) == 1 else "")
+        lines += ["    # Outputs"] + _allocations(fn)
+        lines += ["    # A cache-sized block of the batch at a time: the intermediate terms stay in cache.",
+                  f"    for ({targets}), ({blocks}), _ in batch_blocks(({targets}), ({outputs}), batch, 0, "
+                  "shaped=True):"]
+        lines += [f"        {line}" for line in body + ["# Outputs"] + assignments]
     lines.append(f"    return {', '.join(out.name for out in fn.outputs)}")
     return "\n".join(lines) + "\n"
+
+
+@dataclass(frozen=True)
+class _Polynomial:
+    """Entries of a function as ``coefficients @ monomials``: exact rationals, sorted monomials."""
+
+    monomials: tuple[sympy.Expr, ...]
+    coefficients: dict[str, tuple[tuple[sympy.Rational, ...], ...]]  #: output name -> one row per entry
+
+
+def _monomial_powers(term: sympy.Expr, arguments: set[sympy.Symbol]) -> dict[sympy.Symbol, int] | None:
+    """``{argument: integer exponent}`` of a product of argument powers, None for anything else."""
+    powers = term.as_powers_dict() if term != 1 else {}
+    if all(base in arguments and exp.is_Integer for base, exp in powers.items()):
+        return {base: int(exp) for base, exp in powers.items()}
+    return None
+
+
+def _polynomial(fn: Function) -> _Polynomial | None:
+    """The coefficient-matrix form of ``fn``, or None when it does not pay or does not apply.
+
+    It applies when every output is real and every entry is a sum of rational multiples of
+    monomials (integer powers of the arguments, negative ones included); it pays when there are
+    several entries and at least one monomial is not a constant.
+    """
+    if fn.definitions:
+        return None
+    arguments = {a.symbol for a in fn.arguments}
+    rows: dict[str, list[dict[sympy.Expr, sympy.Rational]]] = {}
+    for out in fn.outputs:
+        if out.complex:
+            return None
+        rows[out.name] = []
+        for _, expr in out.entries():
+            row: dict[sympy.Expr, sympy.Rational] = {}
+            for term in sympy.Add.make_args(sympy.expand(expr)):
+                coefficient, monomial = term.as_coeff_Mul()
+                if not coefficient.is_Rational or _monomial_powers(monomial, arguments) is None:
+                    return None
+                if coefficient != 0:
+                    row[monomial] = row.get(monomial, sympy.Integer(0)) + coefficient
+            rows[out.name].append(row)
+    monomials = sorted({m for out_rows in rows.values() for row in out_rows for m in row},
+                       key=lambda m: (sum(map(abs, _monomial_powers(m, arguments).values())),
+                                      sympy.default_sort_key(m)))
+    if sum(map(len, rows.values())) < 2 or all(m == 1 for m in monomials):
+        return None
+    return _Polynomial(tuple(monomials), {
+        name: tuple(tuple(row.get(m, sympy.Integer(0)) for m in monomials) for row in out_rows)
+        for name, out_rows in rows.items()})
+
+
+def _monomial_chain(monomials: tuple[sympy.Expr, ...], arguments: set[sympy.Symbol]) -> list[str]:
+    """Statements filling ``terms[k]``: each monomial, where it can, from an earlier one times or
+    over one argument, written in place (``numpy.multiply(terms[j], x, out=terms[k])``)."""
+    printer = _Printer()
+    made: list[dict[sympy.Symbol, int]] = []
+    lines = []
+    for k, monomial in enumerate(monomials):
+        powers = _monomial_powers(monomial, arguments)
+        line = f"terms[{k}] = {printer.doprint(monomial)}"
+        for j in reversed(range(k)):  # the highest-degree earlier monomial one step away
+            rest = {s: powers.get(s, 0) - made[j].get(s, 0) for s in powers.keys() | made[j].keys()}
+            rest = {s: e for s, e in rest.items() if e}
+            if len(rest) == 1 and abs(next(iter(rest.values()))) == 1 and made[j]:
+                (symbol, exponent), = rest.items()
+                line = f"numpy.{'multiply' if exponent > 0 else 'divide'}(terms[{j}], {symbol.name}, out=terms[{k}])"
+                break
+        else:
+            if isinstance(monomial, sympy.Mul) and len(monomial.args) == 2 and all(
+                    a in arguments or (a.is_Pow and a.exp == -1 and a.base in arguments) for a in monomial.args):
+                a, b = sorted(monomial.args, key=lambda a: a.is_Pow)  # x*y or x/y: one ufunc in place
+                line = (f"numpy.multiply({a.name}, {b.name}, out=terms[{k}])" if not b.is_Pow
+                        else f"numpy.divide({a.name}, {b.base.name}, out=terms[{k}])")
+        made.append(powers)
+        lines.append(line)
+    return lines
+
+
+def _coefficients_name(fn: Function, out: Output) -> str:
+    return f"_COEFFICIENTS_{fn.name.upper()}" + (f"_{out.name.upper()}" if len(fn.outputs) > 1 else "")
+
+
+def _render_coefficients(fn: Function, poly: _Polynomial) -> str:
+    printer = _Printer()
+    monomials = ", ".join(f"``{sympy.sstr(m)}``" for m in poly.monomials)
+    blocks = []
+    for out in fn.outputs:
+        where = f"``{out.name}[{', '.join('ijk'[:len(out.shape)])}]``" if out.shape else f"``{out.name}``"
+        lines = [f"#: :func:`{fn.name}`: {where} (row-major) is its row of this matrix times the monomials",
+                 f"#: [{monomials}]."]
+        lines.append(f"{_coefficients_name(fn, out)} = numpy.array([")
+        for (index, _), row in zip(out.entries(), poly.coefficients[out.name]):
+            entry = f"{out.name}[{', '.join(map(str, index))}]" if index else out.name
+            lines.append(f"    [{', '.join(printer.doprint(c) for c in row)}],  # {entry}")
+        lines.append("], dtype=float)")
+        blocks.append("\n".join(lines) + "\n")
+    return "\n\n".join(blocks)
+
+
+def _render_polynomial(fn: Function, poly: _Polynomial) -> str:
+    """Monomials of each block of the batch, then one matrix product per output and block."""
+    lines = _signature_and_docstring(fn)
+    lines.append("    # Outputs")
+    lines += _allocations(fn)
+    names = [a.name for a in fn.arguments]
+    targets = ", ".join(names) + ("," if len(names) == 1 else "")
+    blocks = ", ".join(f"{out.name}_block" for out in fn.outputs) + ("," if len(fn.outputs) == 1 else "")
+    outputs = ", ".join(out.name for out in fn.outputs) + ("," if len(fn.outputs) == 1 else "")
+    lines += ["    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as",
+              "    # its exact combination of them: one matrix product per block, straight into the output.",
+              f'    with float_errors_raise("{fn.name}"):',
+              f"        for ({targets}), ({blocks}), terms in batch_blocks(({targets}), ({outputs}), batch, "
+              f"{len(poly.monomials)}):"]
+    arguments = {a.symbol for a in fn.arguments}
+    lines += [f"            {line}" for line in _monomial_chain(poly.monomials, arguments)]
+    for out in fn.outputs:
+        lines.append(f"            numpy.matmul({_coefficients_name(fn, out)}, terms, out={out.name}_block)")
+    lines.append(f"    return {', '.join(out.name for out in fn.outputs)}")
+    return "\n".join(lines) + "\n"
+
+
+def _render_function(fn: Function) -> str:
+    poly = _polynomial(fn)
+    if poly is None:
+        return _render_direct(fn)
+    return _render_coefficients(fn, poly) + "\n\n" + _render_polynomial(fn, poly)
+
+
+def _support_names(module: Module) -> str:
+    if any(_polynomial(fn) is not None for fn in module.functions):
+        return "batch_blocks, broadcast_arguments, float_errors_raise"
+    if any(fn.blocked for fn in module.functions):
+        return "batch_blocks, broadcast_arguments"
+    return "broadcast_arguments"
 
 
 def _render_module(module: Module) -> str:
@@ -194,7 +385,7 @@ def _render_module(module: Module) -> str:
              + f'"""{module.summary.strip()}\n"""\n']
     if module.functions:
         parts.append("import numpy\nfrom numpy.typing import ArrayLike\n\n"
-                     "from ._support import broadcast_arguments\n")
+                     f"from ._support import {_support_names(module)}\n")
     names = [fn.name for fn in module.functions] + [name for name, _, _ in module.data]
     parts.append(f"__all__ = {names!r}\n")
     parts += [_render_function(fn) for fn in module.functions]
@@ -206,12 +397,18 @@ def _render_module(module: Module) -> str:
 
 
 SUPPORT = '''\
-"""Argument handling shared by the generated functions."""
+"""Argument handling and batch blocks shared by the generated functions."""
 
-from collections.abc import Mapping
+import contextlib
+import math
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy
 from numpy.typing import ArrayLike
+
+#: Batch elements per block of :func:`batch_blocks`: a block's few monomial rows (128 KiB each)
+#: stay in a core's cache while the block's outputs are written.
+BLOCK = 16384
 
 
 def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], positive: tuple[str, ...] = (),
@@ -257,6 +454,48 @@ def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], posit
         raise ValueError(f"{function}: argument shapes do not broadcast together: {shapes}; "
                          "the batch axes of all arguments must be broadcast-compatible") from None
     return arrays, batch
+
+
+def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.ndarray], batch: tuple[int, ...],
+                 n_terms: int, shaped: bool = False
+                 ) -> Iterator[tuple[list[numpy.ndarray], tuple[numpy.ndarray, ...], numpy.ndarray]]:
+    """Walk the flattened batch in blocks of :data:`BLOCK` elements.
+
+    Yields, per block, the arguments (0-d for a single value, else their slice of the flattened
+    batch), views of the outputs (an output of shape ``(*shape, *batch)``, freshly allocated, is
+    seen as ``(prod(shape), block)``, or ``(*shape, block)`` with ``shaped``) and an
+    uninitialised ``(n_terms, block)`` array for the block's monomials, reused from block to block.
+    """
+    total = math.prod(batch)
+    flat = [a.reshape(()) if a.size == 1 else numpy.broadcast_to(a, batch).reshape(total) for a in arguments]
+    shapes = [out.shape[:out.ndim - len(batch)] for out in outputs]
+    rows = [out.reshape(math.prod(shape), total) for out, shape in zip(outputs, shapes)]
+    terms = numpy.empty((n_terms, min(total, BLOCK)))
+    for start in range(0, total, BLOCK):
+        stop = min(start + BLOCK, total)
+        views = tuple(r[:, start:stop].reshape(shape + (stop - start,)) if shaped else r[:, start:stop]
+                      for r, shape in zip(rows, shapes))
+        yield [a if a.ndim == 0 else a[start:stop] for a in flat], views, terms[:, :stop - start]
+
+
+@contextlib.contextmanager
+def float_errors_raise(function: str) -> Iterator[None]:
+    """Inside: a float64 overflow, division by zero or invalid operation raises ``ValueError``.
+
+    The arguments are finite and in their domain, but a monomial can still overflow (and a zero
+    coefficient times ``inf`` would give NaN); numpy checks its floating-point flags after every
+    operation anyway, so this costs nothing per element.
+
+    Raises
+    ------
+    ValueError
+        If such an operation happens inside the block, naming ``function``.
+    """
+    try:
+        with numpy.errstate(over="raise", divide="raise", invalid="raise"):
+            yield
+    except FloatingPointError as error:
+        raise ValueError(f"{function}: the arguments make a term of the result leave float64 ({error})") from None
 '''
 
 
@@ -369,8 +608,12 @@ def _beam_exact_module() -> Module:
     ratios = (Argument(b.inertia_ratio, "tip rotary inertia over rho_a L^3, >= 0"),)
     mass = (Argument(b.mass_ratio, "tip mass over the beam mass rho_a L, >= 0"),)
     z = b.lam_re + sympy.I * b.lam_im
-    scaled = {k: v.subs(b.lam, z) for k, v in b.scaled_forms().items()}
-    series = {k: v.subs(b.q, b.q_re + sympy.I * b.q_im) for k, v in b.series_forms().items()}
+    # the scaled forms in u = exp(-lam), v = exp(-i lam), computed once each (definitions)
+    scaled = {k: v.subs(b.lam, z) for k, v in b.scaled_polynomials().items()}
+    scaling = ((b.u, sympy.exp(-z)), (b.v, sympy.exp(-sympy.I * z)))
+    # Horner's scheme in q: no powers of the complex q, one product and one sum per degree
+    series = {k: sympy.horner(v, wrt=b.q).subs(b.q, b.q_re + sympy.I * b.q_im)
+              for k, v in b.series_forms().items()}
     tip = ("``y_tip / T_a = L^2 / EI* * deflection`` and ``theta_tip / T_a = L / EI* * rotation`` "
            "(``EI* = EI (1 + 2 i zeta)`` with structural damping).")
     return Module("beam_exact", "beam_exact", b.__doc__, functions=(
@@ -382,7 +625,8 @@ def _beam_exact_module() -> Module:
                  (Output("deflection", series["deflection_numerator"] / series["denominator"],
                          "W(1), tip deflection in units of T_a L^2 / EI*", complex=True),
                   Output("rotation", series["rotation_numerator"] / series["denominator"],
-                         "W'(1), tip rotation in units of T_a L / EI*", complex=True))),
+                         "W'(1), tip rotation in units of T_a L / EI*", complex=True)),
+                 blocked=True),
         Function("tip_response_scaled", "Dimensionless tip deflection and rotation per tip moment, exponentially scaled.",
                  "Numerators and frequency equation multiplied by ``4 exp(-lam) exp(-i lam)``: bounded for "
                  "``Re lam >= 0 >= Im lam`` whatever ``|lam|`` (use for ``|lam| > 1``). " + tip,
@@ -391,7 +635,8 @@ def _beam_exact_module() -> Module:
                  (Output("deflection", scaled["deflection_numerator"] / (z**2 * scaled["denominator"]),
                          "W(1), tip deflection in units of T_a L^2 / EI*", complex=True),
                   Output("rotation", scaled["rotation_numerator"] / (z * scaled["denominator"]),
-                         "W'(1), tip rotation in units of T_a L / EI*", complex=True))),
+                         "W'(1), tip rotation in units of T_a L / EI*", complex=True)),
+                 definitions=scaling, blocked=True),
         Function("frequency_equation", "The frequency equation ``2 exp(-lam) Delta(lam)`` for real ``lam``.",
                  "Its roots ``lam_n`` give the natural frequencies ``omega_n = lam_n^2 sqrt(EI / (rho_a L^4))``; "
                  "``1 + cos cosh`` for a bare cantilever, scaled so that it is bounded.",
@@ -417,7 +662,10 @@ def lambdified(module: str, function: str):
         for fn in mod.functions:
             if mod.name == module and fn.name == function:
                 symbols = [a.symbol for a in fn.arguments]
-                return sympy.lambdify(symbols, [out.value for out in fn.outputs], modules="numpy")
+                values = [out.value.applyfunc(fn.in_arguments) if isinstance(out.value, sympy.MatrixBase)
+                          else [fn.in_arguments(v) for v in out.value] if isinstance(out.value, (list, tuple))
+                          else fn.in_arguments(out.value) for out in fn.outputs]
+                return sympy.lambdify(symbols, values, modules="numpy")
     raise ValueError(f"no generated function {module}.{function}")
 
 

@@ -2,12 +2,18 @@
 # Do NOT edit by hand: change the derivation, then regenerate with `trilayer derive`
 # (or `python -m trilayer.derive`); `trilayer derive --check` verifies this file.
 
-"""Argument handling shared by the generated functions."""
+"""Argument handling and batch blocks shared by the generated functions."""
 
-from collections.abc import Mapping
+import contextlib
+import math
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy
 from numpy.typing import ArrayLike
+
+#: Batch elements per block of :func:`batch_blocks`: a block's few monomial rows (128 KiB each)
+#: stay in a core's cache while the block's outputs are written.
+BLOCK = 16384
 
 
 def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], positive: tuple[str, ...] = (),
@@ -53,3 +59,45 @@ def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], posit
         raise ValueError(f"{function}: argument shapes do not broadcast together: {shapes}; "
                          "the batch axes of all arguments must be broadcast-compatible") from None
     return arrays, batch
+
+
+def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.ndarray], batch: tuple[int, ...],
+                 n_terms: int, shaped: bool = False
+                 ) -> Iterator[tuple[list[numpy.ndarray], tuple[numpy.ndarray, ...], numpy.ndarray]]:
+    """Walk the flattened batch in blocks of :data:`BLOCK` elements.
+
+    Yields, per block, the arguments (0-d for a single value, else their slice of the flattened
+    batch), views of the outputs (an output of shape ``(*shape, *batch)``, freshly allocated, is
+    seen as ``(prod(shape), block)``, or ``(*shape, block)`` with ``shaped``) and an
+    uninitialised ``(n_terms, block)`` array for the block's monomials, reused from block to block.
+    """
+    total = math.prod(batch)
+    flat = [a.reshape(()) if a.size == 1 else numpy.broadcast_to(a, batch).reshape(total) for a in arguments]
+    shapes = [out.shape[:out.ndim - len(batch)] for out in outputs]
+    rows = [out.reshape(math.prod(shape), total) for out, shape in zip(outputs, shapes)]
+    terms = numpy.empty((n_terms, min(total, BLOCK)))
+    for start in range(0, total, BLOCK):
+        stop = min(start + BLOCK, total)
+        views = tuple(r[:, start:stop].reshape(shape + (stop - start,)) if shaped else r[:, start:stop]
+                      for r, shape in zip(rows, shapes))
+        yield [a if a.ndim == 0 else a[start:stop] for a in flat], views, terms[:, :stop - start]
+
+
+@contextlib.contextmanager
+def float_errors_raise(function: str) -> Iterator[None]:
+    """Inside: a float64 overflow, division by zero or invalid operation raises ``ValueError``.
+
+    The arguments are finite and in their domain, but a monomial can still overflow (and a zero
+    coefficient times ``inf`` would give NaN); numpy checks its floating-point flags after every
+    operation anyway, so this costs nothing per element.
+
+    Raises
+    ------
+    ValueError
+        If such an operation happens inside the block, naming ``function``.
+    """
+    try:
+        with numpy.errstate(over="raise", divide="raise", invalid="raise"):
+            yield
+    except FloatingPointError as error:
+        raise ValueError(f"{function}: the arguments make a term of the result leave float64 ({error})") from None

@@ -1,7 +1,7 @@
 """Generic Quantitative Feedback Theory (QFT) toolkit for uncertain SISO plant families.
 
 Every workflow name is here, built from the modules' ``__all__`` (as python-control builds
-``control``):         
+``control``):
 
 ====================  =====================================================================
 module                concept
@@ -11,6 +11,7 @@ module                concept
 ``templates``         templates: value sets of a plant family at chosen frequencies
 ``specs``             the one spec model (closed-loop, tracking, general, step) and tolerance models
 ``horowitz``          Horowitz bounds on the nominal open loop (:func:`bounds`, :func:`bound`)
+``element_base``      the :class:`Element` interface every controller element implements
 ``elements``          controller elements (gain, poles, zeros, lead-lag, notch, ...)
 ``controller``        the factored :class:`Controller` (a python-control citizen)
 ``realisation``       well-scaled state-space realisations
@@ -31,7 +32,10 @@ module                concept
 ``certify``           certified verification over a parameter box (:func:`certify_specs`)
 ``hardware_specs``    specs from hardware limits: noise effort, unmodelled dynamics
 ``cancellation``      the rule against cancelling lightly damped plant poles
-``plots``             Nichols charts and family plots
+``nichols_chart``     Nichols axes, M-contours, the critical point, label placement
+``nichols_plots``     templates, bounds, loops and the design chart on a Nichols chart
+``family_plots``      time responses and frequency checks of a family as envelopes
+``plots``             the three plot modules under their former name
 ``shaping_page``      the interactive loop-shaping page (HTML text; ``trilayer shape``)
 ``gallery``           textbook QFT problems, solved and verified by brute force
 ====================  =====================================================================
@@ -45,6 +49,7 @@ from .interval import *  # noqa: F401,F403
 from .templates import *  # noqa: F401,F403
 from .specs import *  # noqa: F401,F403
 from .horowitz import *  # noqa: F401,F403
+from .element_base import *  # noqa: F401,F403
 from .elements import *  # noqa: F401,F403
 from .controller import *  # noqa: F401,F403
 from .realisation import *  # noqa: F401,F403
@@ -65,16 +70,20 @@ from .enclosures import *  # noqa: F401,F403
 from .certify import *  # noqa: F401,F403
 from .hardware_specs import *  # noqa: F401,F403
 from .cancellation import *  # noqa: F401,F403
-from .plots import *  # noqa: F401,F403
+from .nichols_chart import *  # noqa: F401,F403
+from .nichols_plots import *  # noqa: F401,F403
+from .family_plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (bound_table, cancellation, certify, checks, controller, delay, elements, enclosures, families, gallery,
-               hardware_specs, horowitz, interval, iteration, loopshape, lp_cut, merit, plots, prefilter, realisation,
-               shaping_page, shaping_problem, shaping_verdict, simulation, specs, stability, templates, validation)
+from . import (bound_table, cancellation, certify, checks, controller, delay, element_base, elements, enclosures,
+               families, family_plots, gallery, hardware_specs, horowitz, interval, iteration, loopshape,
+               lp_cut, merit, nichols_chart, nichols_plots, plots, prefilter, realisation, shaping_page,
+               shaping_problem, shaping_verdict, simulation, specs, stability, templates, validation)
 
 #: The submodules, in workflow order.
-MODULES = (validation, interval, templates, specs, horowitz, elements, controller, realisation, families, delay,
-           stability, bound_table, merit, shaping_problem, lp_cut, shaping_verdict, loopshape, iteration, prefilter, simulation, checks, hardware_specs, cancellation,
-           enclosures, certify, plots, shaping_page, gallery)
+MODULES = (validation, interval, templates, specs, horowitz, element_base, elements, controller, realisation, families, delay,
+           stability, bound_table, merit, shaping_problem, lp_cut, shaping_verdict, loopshape, iteration,
+           prefilter, simulation, checks, hardware_specs, cancellation, enclosures, certify, nichols_chart,
+           nichols_plots, family_plots, plots, shaping_page, gallery)
 
 __all__ = [name for module in MODULES for name in module.__all__]
