@@ -137,6 +137,9 @@ def _add_reproduce(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--certify", action="store_true",
                         help="also certify both designs over the whole uncertainty box and every frequency "
                              "(about 140 CPU-s for both designs; design.json gains the certified verdicts)")
+    parser.add_argument("--blas-threads", type=_positive_int, default=1, metavar="N",
+                        help="BLAS threads (default 1: the job's matrices are small, so more threads "
+                             "cost CPU time without saving wall time; the results do not depend on it)")
     parser.set_defaults(handler=_reproduce)
 
 

@@ -37,6 +37,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy
+import threadpoolctl
 
 from trilayer.generated import _manifest
 from trilayer.runtime.model import identification, params
@@ -80,8 +81,11 @@ def main(args: argparse.Namespace) -> int:
     """
     tick = _Progress(_N_STAGES)
     try:
-        run(args.out, params_file=args.params, progress=tick,
-            notebooks=getattr(args, "notebooks", False), certify=getattr(args, "certify", False))
+        # one BLAS thread by default: measured 55.9 against 63.3 CPU-s for the whole run with
+        # OpenBLAS's 2 threads, with the same design.json up to one last-digit difference
+        with threadpoolctl.threadpool_limits(getattr(args, "blas_threads", 1), user_api="blas"):
+            run(args.out, params_file=args.params, progress=tick,
+                notebooks=getattr(args, "notebooks", False), certify=getattr(args, "certify", False))
     except ReproduceError as error:
         print(f"{_PROG}: error: {_one_line(str(error))}", file=sys.stderr, flush=True)
         return 2
@@ -369,7 +373,10 @@ def _provenance_section(report: Report, p: Parameters, params_source: str,
     report.heading("How this was computed")
     report.text(
         f"trilayer {_version()} (Python {platform.python_version()}, numpy {numpy.__version__}, "
-        f"scipy {scipy.__version__}, python-control {control.__version__}). The closed forms in "
+        f"scipy {scipy.__version__}, python-control {control.__version__}; BLAS: "
+        + ", ".join(f"{pool.get('internal_api')} {pool.get('version')} with {pool.get('num_threads')} "
+                    f"thread(s)" for pool in threadpoolctl.threadpool_info()
+                    if pool.get("user_api") == "blas") + "). The closed forms in "
         f"trilayer.generated were emitted by sympy {_manifest.SYMPY_VERSION} from the derive/ "
         f"sources with SHA-256 {_manifest.DERIVE_SOURCES_SHA256}; the runtime never imports sympy. "
         f"Parameters: {params_source or 'given by the caller'}; "
