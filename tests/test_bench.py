@@ -38,13 +38,20 @@ CASE_KEYS = {"name", "unit", "work", "agreement", "best_agreement", "tolerance",
              "naive", "floor", "vs_best", "vs_naive", "budget_s"}
 
 
+#: The cases of the quick run: all but six of the seven gallery cases, which run the same code
+#: on other problems (their designs are checked by tests/test_qft_gallery.py; about 20 CPU-s).
+QUICK_CASES = [case for case in bench.CASES
+               if not case.name.startswith("gallery_") or case.name == "gallery_horowitz_sidi"]
+
+
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
-    """One ``trilayer bench --quick --repeats 1 --json FILE`` in a fresh interpreter."""
+    """One ``trilayer bench --quick --repeats 1 --json FILE --case ...`` in a fresh interpreter."""
     path = tmp_path_factory.mktemp("bench") / "bench.json"
     # the `trilayer` command line of this checkout (no install needed)
+    names = [arg for case in QUICK_CASES for arg in ("--case", case.name)]
     proc = subprocess.run([sys.executable, "-c", bench.IN_FRESH_INTERPRETER, "bench", "--quick",
-                           "--repeats", "1", "--json", str(path)],
+                           "--repeats", "1", "--json", str(path), *names],
                           capture_output=True, text=True, timeout=600)
     return proc, path
 
@@ -52,8 +59,8 @@ def quick_run(tmp_path_factory):
 def test_quick_run_succeeds_with_a_progress_line_per_case(quick_run):
     proc, _ = quick_run
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    for i, case in enumerate(bench.CASES, 1):
-        assert f"[{i}/{len(bench.CASES)}] {case.name}:" in proc.stdout
+    for i, case in enumerate(QUICK_CASES, 1):
+        assert f"[{i}/{len(QUICK_CASES)}] {case.name}:" in proc.stdout
 
 
 def test_json_has_exactly_the_schema(quick_run):
@@ -61,7 +68,7 @@ def test_json_has_exactly_the_schema(quick_run):
     document = json.loads(path.read_text(encoding="utf-8"))
     assert set(document) == {"machine", "cases"}
     assert document["machine"]["cpu_count"] == __import__("os").cpu_count()
-    assert [c["name"] for c in document["cases"]] == [case.name for case in bench.CASES]
+    assert [c["name"] for c in document["cases"]] == [case.name for case in QUICK_CASES]
     for record in document["cases"]:
         assert set(record) == CASE_KEYS, record
         assert isinstance(record["name"], str)

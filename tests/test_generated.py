@@ -17,12 +17,14 @@ from trilayer.generated import admittance_series, beam_element  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
-SEEDS = ("0", "4242")  # and this process's own (random) seed: emit.render() below
+# one subprocess with a fixed hash seed, other than this process's own (random) seed, against
+# which emit.render() below compares (each derivation is about 10 CPU-s of sympy)
+SEEDS = ("4242",) if os.environ.get("PYTHONHASHSEED") == "0" else ("0",)
 
 
 @pytest.fixture(scope="module")
 def regenerated(tmp_path_factory) -> dict[str, pathlib.Path]:
-    """generated/ emitted afresh by subprocesses with different hash seeds (run concurrently)."""
+    """generated/ emitted afresh by a subprocess with the hash seed ``SEEDS[0]``."""
     outputs, procs = {}, []
     for seed in SEEDS:
         out = tmp_path_factory.mktemp(f"seed{seed}") / "generated"
@@ -51,8 +53,6 @@ def test_generated_is_current(regenerated):
 
 def test_output_is_byte_identical_across_hash_seeds(regenerated):
     reference = _files(regenerated[SEEDS[0]])
-    for seed in SEEDS[1:]:
-        assert _files(regenerated[seed]) == reference, f"PYTHONHASHSEED={seed} changed the emitted code"
     here = {name: text for name, text in emit.render().items() if name.endswith(".py")}
     assert here == reference, "this process's hash seed changed the emitted code"
 
