@@ -111,6 +111,26 @@ def test_nyquist_family_input_checks():
                                   qft.Controller((qft.Gain(1.0),)))
 
 
+
+def test_nyquist_family_widens_its_grid_for_a_high_gain_loop_and_asks_for_undeclared_integrators():
+    """k/(s (1 + s/a)) under a high-gain lead (crossover ~1e8 rad/s, above the default grid's
+    top at the controller's corners x 1e6 = 1e7): the count widens the grid and agrees with the
+    closed-loop poles (numpy.roots); without plant_origin_poles it refuses rather than
+    miscounting."""
+    rng = np.random.default_rng(3)
+    k, a = rng.uniform(1.0, 1.5, 20), 10.0 ** rng.uniform(7.0, 9.0, 20)
+    G = qft.Controller((qft.Gain(1e7), qft.RealZero(1.0), qft.RealPole(10.0)))
+    family = lambda w: k[:, None] * a[:, None] / (1j * np.ravel(w) * (1j * np.ravel(w) + a[:, None]))  # noqa: E731
+    z, p, gain = G.zeros, G.poles, G.gain
+    refs = [bool(np.all(np.roots(np.polyadd(np.polymul([1.0, ai, 0.0], np.poly(p)),
+                                            gain * ki * ai * np.poly(z))).real < 0)) for ki, ai in zip(k, a)]
+    assert all(refs)  # (before the widening, the count raised "does not roll off" here)
+    rep = qft.closed_loop_stability(family, G, plant_origin_poles=1, tol=0.0)
+    assert rep.method == "nyquist"
+    np.testing.assert_array_equal(rep.stable, refs)
+    with pytest.raises(ValueError, match="plant_origin_poles"):
+        qft.closed_loop_stability(family, G)
+
 # ---------------------------------------------------------------------------------------------
 # time simulation with the delay line
 # ---------------------------------------------------------------------------------------------

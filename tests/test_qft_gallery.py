@@ -134,7 +134,8 @@ def test_feasible_always_passes_an_independent_dense_check(k_hi, a_lo, a_span, t
 
     out = qft.iterate_loop_shaping(lambda om: qft.bounds(
         kk[:, None] * np.exp(-tt[:, None] * 1j * om) / (1j * om * (1j * om + aa[:, None])), nominal, specs, om,
-        np.arange(-360.0, 0.1, 2.0)), nominal, family, specs, w, seed, initial_bounds=bset, n_starts=2)
+        np.arange(-360.0, 0.1, 2.0)), nominal, family, specs, w, seed, initial_bounds=bset, n_starts=2,
+        plant_origin_poles=1)  # the callable family's integrator, for its Nyquist count
     if out.loop.feasible and all(c.family_passed for c in out.checks):
         # the family check sampled these members (refined peaks); the brute force is independent
         r_t, r_s, bad = _brute_force(family_k, family_a, family_t, out.loop.controller, t_max, 0.5, 0.1)

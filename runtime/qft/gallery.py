@@ -151,6 +151,16 @@ class GalleryProblem:
         _, den = self.polynomials({k: np.array([v]) for k, v in self.nominal.items()})
         return int(np.sum(np.roots(den[0]).real > 1e-12))
 
+    def open_loop_origin_poles(self) -> int:
+        """Poles at ``s = 0`` of the nominal plant's rational part (integrators).
+
+        Returns
+        -------
+        int
+        """
+        _, den = self.polynomials({k: np.array([v]) for k, v in self.nominal.items()})
+        return int(np.sum(np.abs(np.roots(den[0])) < 1e-12))
+
 
 def _polyval(coef: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Rows of descending coefficients at points ``s``: ``(n, k), (F,) -> (n, F)`` (Horner)."""
@@ -350,9 +360,10 @@ def gallery_design(prob: GalleryProblem, *, n_grid: int = 5, phase_step: float =
     bset = _bounds(templates, nominal, prob.specs, prob.omega, phases)
     check = gallery_members(prob, n_random=300, seed=seed)
     family = lambda w: prob.response(check, np.ravel(w))  # noqa: E731
-    kw: dict[str, Any] = {}
-    if prob.delay is not None:
-        kw["plant_unstable_poles"] = prob.open_loop_rhp_poles()
+    # the check family is a callable: its Nyquist count needs the plant's poles in the closed
+    # right half plane (the family's members share the nominal's counts)
+    kw: dict[str, Any] = {"plant_unstable_poles": prob.open_loop_rhp_poles(),
+                          "plant_origin_poles": prob.open_loop_origin_poles()}
     kw.update(shape_kw)
     rounds = iterate_loop_shaping(lambda w: _bounds(prob.response(tpl_members, w), nominal, prob.specs, w, phases),
                                   nominal, family, prob.specs, prob.omega, initial_bounds=bset,

@@ -36,6 +36,9 @@ from .validation import check_real, check_siso, lti_frequency_response, nominal_
 
 __all__ = ["StabilityCheck", "closed_loop_stability"]
 
+#: times the default Nyquist grid's top is raised x1e3 when the loop has not rolled off there
+ROLL_OFF_WIDENINGS = 6
+
 _CHUNK = 64  # members per Nyquist block
 
 
@@ -260,6 +263,22 @@ def _nyquist(
     return int(z[0]), int(n_cw[0])
 
 
+def _check_origin_poles(w: np.ndarray, loop: np.ndarray, expected: np.ndarray) -> None:
+    """Raise when a member's loop grows towards omega -> 0 faster than its declared poles at the
+    origin say (|L| ~ omega^-n): the Nyquist count closes the contour around the declared ones
+    only, so an undeclared integrator gives a wrong count, not an error."""
+    mag = np.abs(loop[:, :2])
+    with np.errstate(divide="ignore"):
+        slope = -np.diff(np.log(mag), axis=1)[:, 0] / np.log(w[1] / w[0])
+    bad = (mag[:, 0] > 10.0) & (np.rint(slope) > expected)
+    if np.any(bad):
+        m = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"plant_origin_poles: member {m}'s loop grows as omega^-{int(np.rint(slope[m]))} "
+                         f"towards omega = 0 (|L(j {w[0]:.3g})| = {mag[m, 0]:.3g}), but "
+                         f"{int(expected[m])} pole(s) at the origin are declared for plant and controller; "
+                         "give the plant's poles at the origin in plant_origin_poles")
+
+
 def _nyquist_family(
     controller: Any,
     plant: Callable[[np.ndarray], np.ndarray],
@@ -298,6 +317,16 @@ def _nyquist_family(
     w = np.geomspace(w_lo, w_hi, 2000)
     f = one_plus_loop(w)
     tail = np.abs(f[:, -1] - 1.0)
+    # the default top (the controller's corners x 1e6) says nothing of the loop's gain: a loop of
+    # high gain crosses over above it, so widen the default grid before calling it unrolled
+    for _ in range(ROLL_OFF_WIDENINGS if omega_range is None and check_tail else 0):
+        if not np.any(tail >= 0.5):
+            break
+        w_hi *= 1e3
+        w = np.geomspace(w_lo, w_hi, 2000)
+        f = one_plus_loop(w)
+        tail = np.abs(f[:, -1] - 1.0)
+    _check_origin_poles(w, f - 1.0, p_origin + g_origin)
     if check_tail and np.any(tail >= 0.5):
         worst = int(np.argmax(tail))
         raise ValueError(f"the loop does not roll off: |L(j {w[-1]:.3g})| = {tail[worst]:.3g} for member {worst}; "
