@@ -4,7 +4,7 @@
 """Provenance of ``generated/``: the sympy that emitted it and what it was emitted from."""
 
 SYMPY_VERSION = '1.14.0'
-DERIVE_SOURCES_SHA256 = 'ae58e820cbd1f449a14f1153f621a584aa0a4452747a745452a407f084995465'
+DERIVE_SOURCES_SHA256 = 'c92cc3115d7e26f0bb7610ee9dea53b59edd7f6b0f86e0e4e9be5a707c2efc87'
 FILES_SHA256 = {'__init__.py': '4499bd0924935d6653ffac151926a501bf177a3bd3668a28a79565f097a7cfe1',
  '_support.py': '9d1af0c6abd4c2cd670e435760aef51d0b053ba9fec8e70e217e82b78f662757',
  'admittance_series.py': '9394e5a9cc1145e796daa441e8ad0ffe1282a92c32b2427bcd74772cdb7234db',
