@@ -20,6 +20,7 @@ from trilayer.runtime.model import hardware, params
 from trilayer.runtime.model import plant as _plant
 from trilayer.runtime.paper import actuator_control as ac
 from trilayer.runtime.paper import buildable as bd
+from trilayer.runtime.paper import buildable_json as bj
 from trilayer.runtime.paper.tables import eq11
 
 
@@ -102,8 +103,8 @@ def test_frontier_is_monotone_and_its_designs_meet_the_band(stage):
 
 def test_design_json_entries(stage):
     prob, hw, _, design, ev, check, front = stage
-    entry = bd.buildable_json(design, ev, check)
-    points = bd.frontier_json(front)
+    entry = bj.buildable_json(design, ev, check)
+    points = bj.frontier_json(front)
     text = json.dumps({"buildable": entry, "frontier": points}, allow_nan=False)
     back = json.loads(text)
     assert set(back["buildable"]) >= {"controller", "prefilter", "checks", "hardware_checks", "hardware"}

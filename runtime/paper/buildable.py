@@ -15,7 +15,7 @@ between them. A gain-stabilised loop of this plant is a PI controller with a rol
 the first mode: :data:`STRUCTURE`, four parameters. The search evaluates every candidate of a
 fixed grid (:func:`candidate_grid`) on the vertex members of the dense sampling at
 :data:`SEARCH_OMEGA`, vectorised over candidates, members and frequencies, and checks the
-closed-loop poles of the chosen ones. The direct search is deterministic, takes about 12
+closed-loop poles of the chosen ones. The direct search is deterministic, takes about 5
 CPU-s for all 6000 candidates and judges every band edge on one candidate set, which makes the
 frontier monotone; the package's ``iterate_loop_shaping`` (continuous parameters, about 5..15
 CPU-s per demand) seeded with the buildable design agrees where it was tried: a design of
@@ -57,7 +57,7 @@ from trilayer.runtime.qft import ComplexPole, Controller, Gain, Integrator, Real
 __all__ = ["STRUCTURE", "SEARCH_OMEGA", "BAND_EDGES", "REJECTION_LEVELS", "hardware_specs",
            "family_poles", "candidate_grid", "controller_of", "Search", "search", "FrontierPoint",
            "Frontier", "frontier", "buildable_design", "BuildableCheck", "check_buildable",
-           "buildable_json", "frontier_json", "LONG_STEP_TIME", "CHECK_OMEGA", "SEARCH_CHUNK"]
+           "LONG_STEP_TIME", "CHECK_OMEGA", "SEARCH_CHUNK"]
 
 #: The candidate structure ``G(s) = k (1 + z/s) / (1 + 2 zeta s/a + (s/a)^2)``: integral
 #: action for the input disturbance (``|P(0)|`` = 8.5 mm/V), the PI zero ``z`` that ends it,
@@ -576,56 +576,3 @@ def check_buildable(prob: ControlProblem, hw: _hardware.Hardware, design: Design
     over, settle = (_long_step(prob, design) if evaluation.check.stability.family_stable
                     else (float("inf"), float("inf")))
     return BuildableCheck(out, tuple(c.describe() for c in flagged[:5]), hw.as_dict(), settle, over)
-
-
-def _zpk(c: Controller) -> dict[str, Any]:
-    return {"zeros": [[float(z.real), float(z.imag)] for z in c.zeros],
-            "poles": [[float(p.real), float(p.imag)] for p in c.poles], "gain": float(c.gain)}
-
-
-def buildable_json(design: Design, evaluation: Any, check: BuildableCheck) -> dict[str, Any]:
-    """The ``design.json`` ``"buildable"`` entry.
-
-    Parameters
-    ----------
-    design : Design
-    evaluation : Evaluation
-    check : BuildableCheck
-
-    Returns
-    -------
-    dict
-        ``{"controller", "prefilter", "checks", "hardware_checks", "hardware", "buildable",
-        "achieved", "cancellations", "structure"}``; ``checks`` as the top-level ones (the
-        paper's seven specs), ``hardware_checks`` those of :func:`check_buildable`.
-    """
-    c = evaluation.cost
-    return {"controller": _zpk(design.controller), "prefilter": _zpk(design.prefilter),
-            "checks": {k: {"required": v["required"], "achieved": v["achieved"], "passed": v["passed"]}
-                       for k, v in evaluation.checks.items()},
-            "hardware_checks": {k: dict(v) for k, v in check.checks.items()},
-            "hardware": dict(check.hardware), "buildable": check.passed,
-            "achieved": {k: qft.jsonable(c[k]) for k in ("G_1e4", "G_1e5", "noise_amplification")},
-            "cancellations": list(check.cancellations), "structure": design.info.get("structure"),
-            "settling_time_60s_horizon_s": qft.jsonable(check.settling_time_s),
-            "overshoot_60s_horizon": qft.jsonable(check.overshoot)}
-
-
-def frontier_json(result: Frontier) -> list[dict[str, Any]]:
-    """The ``design.json`` ``"frontier"`` entry: one mapping per point.
-
-    Parameters
-    ----------
-    result : Frontier
-
-    Returns
-    -------
-    list of dict
-        ``{"band_rad_s", "rejection", "noise_amplification", "hf_gain", "feasible", "buildable",
-        "controller"}`` (``None`` figures where infeasible).
-    """
-    return [{"band_rad_s": list(p.band_rad_s), "rejection": p.rejection,
-             "noise_amplification": p.noise_amplification, "hf_gain": p.hf_gain,
-             "feasible": p.feasible, "buildable": p.buildable,
-             "controller": None if p.controller is None else _zpk(p.controller)}
-            for p in result.points]

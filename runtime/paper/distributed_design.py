@@ -451,12 +451,8 @@ def design_json(prob: DpsProblem, design_: Design, verification: Verification) -
         ``{"parameter_box", "controller", "prefilter", "checks", "n_members", "output_unit"}``;
         controller and prefilter as ``control.zpk(zeros, poles, gain)``.
     """
-    def zpk(c: Controller) -> dict[str, Any]:
-        return {"zeros": [[float(z.real), float(z.imag)] for z in c.zeros],
-                "poles": [[float(p.real), float(p.imag)] for p in c.poles], "gain": float(c.gain)}
-
     return {"parameter_box": prob.box.as_json(), "output_unit": "mm",
-            "controller": zpk(design_.controller), "prefilter": zpk(design_.prefilter),
+            "controller": design_.controller.zpk_dict(), "prefilter": design_.prefilter.zpk_dict(),
             "n_members": verification.n_members,
             "checks": {k: {kk: vv for kk, vv in v.items()} for k, v in verification.checks.items()}}
 

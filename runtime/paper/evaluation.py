@@ -286,15 +286,10 @@ def design_json(prob: ControlProblem, design: Design, evaluation: Evaluation) ->
         if not isinstance(value, kind):
             raise TypeError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
 
-    def zpk(c: Controller) -> dict[str, Any]:
-        return {"zeros": [[float(z.real), float(z.imag)] for z in c.zeros],
-                "poles": [[float(p.real), float(p.imag)] for p in c.poles],
-                "gain": float(c.gain)}
-
     return {"output_unit": prob.output_unit, "alpha": prob.alpha,
             "tip_mass_range_kg": [float(x) for x in prob.tip_mass_range],
             "disturbance_band_rad_s": [float(x) for x in prob.disturbance_band],
-            "controller": zpk(design.controller), "prefilter": zpk(design.prefilter),
+            "controller": design.controller.zpk_dict(), "prefilter": design.prefilter.zpk_dict(),
             "checks": {k: {"required": v["required"], "achieved": v["achieved"]}
                        for k, v in evaluation.checks.items()}}
 

@@ -397,6 +397,17 @@ class Controller:
         return cls.from_zpk(np.roots(n), np.roots(d), n[0] / d[0])
 
     # ---- JSON ----------------------------------------------------------------------------
+    def zpk_dict(self) -> dict[str, Any]:
+        """``{"zeros": [[re, im], ...], "poles": [...], "gain": k}``: the ``control.zpk`` form
+        a ``design.json`` stores (plain floats).
+
+        Returns
+        -------
+        dict
+        """
+        return {"zeros": [[float(z.real), float(z.imag)] for z in self.zeros],
+                "poles": [[float(p.real), float(p.imag)] for p in self.poles], "gain": float(self.gain)}
+
     def to_json(self) -> str:
         """The controller as JSON text that :meth:`from_json` loads back exactly.
 
@@ -413,9 +424,7 @@ class Controller:
                "elements": [{"type": type(e).__name__,
                              **{f.name: _plain(getattr(e, f.name)) for f in dataclasses.fields(e)}}
                             for e in self.elements],
-               "zeros": [[float(z.real), float(z.imag)] for z in self.zeros],
-               "poles": [[float(p.real), float(p.imag)] for p in self.poles],
-               "gain": self.gain}
+               **self.zpk_dict()}
         return json.dumps(doc, allow_nan=False)
 
     @classmethod

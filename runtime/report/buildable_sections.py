@@ -243,6 +243,7 @@ def section(report: Report, control: Any, results: BuildableResults) -> None:
     """
     from trilayer.runtime.paper import actuator_control as ac
     from trilayer.runtime.paper import buildable as bd
+    from trilayer.runtime.paper import buildable_json as bj
 
     prob, hw = control.problem, results.hardware
     report.heading("A controller one could build")
@@ -337,9 +338,9 @@ def section(report: Report, control: Any, results: BuildableResults) -> None:
         "non-decreasing in the band edge by construction (one candidate set for all edges); it is an "
         "upper bound on what a richer controller structure could reach.")
     _buildable_figures(report, prob, results.evaluations["buildable"])
-    _merge_design_json(report, {"buildable": bd.buildable_json(d, results.evaluations["buildable"],
+    _merge_design_json(report, {"buildable": bj.buildable_json(d, results.evaluations["buildable"],
                                                                results.checks["buildable"]),
-                                "frontier": bd.frontier_json(front),
+                                "frontier": bj.frontier_json(front),
                                 "hardware_verdicts": {n: c.passed for n, c in results.checks.items()}})
 
 
@@ -403,6 +404,7 @@ def frontier_main(args: Any) -> int:
     from trilayer.runtime import atomic
     from trilayer.runtime.paper import actuator_control as ac
     from trilayer.runtime.paper import buildable as bd
+    from trilayer.runtime.paper import buildable_json as bj
     from trilayer.runtime.report import reproduce
 
     try:
@@ -429,6 +431,6 @@ def frontier_main(args: Any) -> int:
     print(f"trilayer frontier: {time.process_time() - t0:.1f} CPU-s", flush=True)
     if args.json is not None:
         atomic.write_text(args.json, json.dumps({"hardware": hw.as_dict(), "noise_limit": front.noise_limit,
-                                                 "frontier": _plain(bd.frontier_json(front))},
+                                                 "frontier": _plain(bj.frontier_json(front))},
                                                 allow_nan=False, indent=1) + "\n")
     return 0

@@ -312,15 +312,11 @@ def _notebooks_section(report: Report, control: ControlResults) -> None:
 
     design = control.designs["automatic"]
 
-    def zpk(c: Any) -> dict[str, Any]:
-        return {"zeros": [[float(z.real), float(z.imag)] for z in c.zeros],
-                "poles": [[float(q.real), float(q.imag)] for q in c.poles], "gain": float(c.gain)}
-
     old = os.environ.get("TRILAYER_DESIGN_JSON")
     with tempfile.TemporaryDirectory(prefix="trilayer-design-") as tmp:
         path = pathlib.Path(tmp) / "design.json"
-        path.write_text(json.dumps({"controller": zpk(design.controller),
-                                    "prefilter": zpk(design.prefilter)}), encoding="utf-8")
+        path.write_text(json.dumps({"controller": design.controller.zpk_dict(),
+                                    "prefilter": design.prefilter.zpk_dict()}), encoding="utf-8")
         os.environ["TRILAYER_DESIGN_JSON"] = str(path)
         try:
             pages = nb.render(progress=lambda line: print(f"    {line}", flush=True))
