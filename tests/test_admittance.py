@@ -318,12 +318,19 @@ def golubev_result():
     return I.golubev(P)
 
 
-def test_golubev_does_not_depend_on_the_blas_thread_count(golubev_result):
+def test_golubev_does_not_depend_on_the_blas_thread_count():
+    # set both counts here: the suite's xdist workers run on one BLAS thread, so comparing with
+    # the module's result alone would compare one thread with one thread
     threadpoolctl = pytest.importorskip("threadpoolctl")
-    with threadpoolctl.threadpool_limits(1):
+    with threadpoolctl.threadpool_limits(2, user_api="blas"):
+        if not any(pool["num_threads"] >= 2 for pool in threadpoolctl.threadpool_info()
+                   if pool["user_api"] == "blas"):
+            pytest.skip("this BLAS cannot run two threads here")
+        several = I.golubev(P)
+    with threadpoolctl.threadpool_limits(1, user_api="blas"):
         single = I.golubev(P)
-    assert numpy.array_equal(single.coefficients, golubev_result.coefficients)
-    assert numpy.array_equal(single.errors, golubev_result.errors)
+    assert numpy.array_equal(single.coefficients, several.coefficients)
+    assert numpy.array_equal(single.errors, several.errors)
 
 
 def test_golubev_intervals_hull_every_fit(golubev_result):
