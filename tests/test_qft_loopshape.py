@@ -11,6 +11,7 @@ import math
 import control
 import mpmath as mp
 import numpy as np
+import scipy.linalg
 import pytest
 
 from trilayer.runtime.qft import bound as qft_bound
@@ -475,12 +476,21 @@ def test_stiff_actuator_loop_is_stable_by_poles_as_by_nyquist_and_exact_eigenval
     assert poles.shape == exact.shape
     # the verdict: the exact eigenvalues are all stable, the slowest by a margin of > 4 1/s
     assert exact.real.max() < -4.0 and poles.real.max() < -4.0
-    # every double-precision pole within 5 % of an exact one (relative, as for every pole: the
-    # slowest, about -4.6 1/s for 3 terms, moves by 0.05 1/s when the plant matrices change by
-    # rounding only, e.g. x**3 printed as x*x*x in generated/; its eigenvalue condition number is
-    # about 5e11, so no absolute bound tighter than that holds for round-off in general)
-    dist = np.abs(poles[:, None] - exact[None, :])
-    assert np.all(dist.min(axis=0) <= 0.05 * np.maximum(1.0, np.abs(exact)))
+    # every double-precision pole within the first-order perturbation bound of an exact one:
+    # kappa_i eps ||A||_2 (kappa_i = 1 / |y_i^H x_i| for unit left/right eigenvectors of the
+    # balanced matrix, the one LAPACK's eig works on). The slow poles are ill-conditioned
+    # (kappa ~ 1e10: about -5.9 1/s was computed as -5.5 on one machine and within 5 % on
+    # another), so a fixed relative tolerance would state one CPU's rounding, not the method
+    ab, _ = scipy.linalg.matrix_balance(a)
+    w, vl, vr = scipy.linalg.eig(ab, left=True, right=True)
+    kappa = 1.0 / np.abs(np.sum(vl.conj() * vr, axis=0))
+    bound = kappa * np.finfo(float).eps * np.linalg.norm(ab, 2)
+    near = np.abs(poles[:, None] - w[None, :]).argmin(axis=1)  # each package pole's LAPACK twin
+    dist = np.abs(poles[:, None] - exact[None, :]).min(axis=1)
+    assert np.all(dist <= bound[near] + 1e-12 * np.abs(poles))
+    # and the well-conditioned ones are accurate: those with a bound below 1e-6 relative
+    good = bound[near] < 1e-6 * np.abs(poles)
+    assert good.sum() >= poles.size // 2 and np.all(dist[good] <= 1e-6 * np.abs(poles[good]))
 
 
 # ------------------------------------------------------------------------------------------

@@ -222,10 +222,11 @@ def test_eq40_eq41_closed_loop_step_matches_exact(omega_n, zeta, gain):
     # the control voltage u = F G / (1 + G P) r: formed as C_u x it cancelled terms of ~1e10 to
     # values near 0.5 (rounded to a 2^-18 grid: errors 2.8e-5 of the amplitude that jump from
     # sample to sample by 6e-5); formed from the step vector it is at the floor of y (measured
-    # 7.4e-6 and 1.4e-5, a smooth drift whose second differences are below 3e-8)
+    # 7.4e-6 and 1.4e-5 on one machine, 2.1e-5 on another: the same eps |G(inf)| / |G(0)|
+    # floor, and the same 4e-5 bound, as y; a smooth drift whose second differences are below 3e-8)
     error = res.control[0] - _exact_step(poly_mul(poly_mul(fn, gn), pd), den, t)
     u_amplitude = np.max(np.abs(res.control[0]))
-    assert np.max(np.abs(error)) <= 2e-5 * u_amplitude
+    assert np.max(np.abs(error)) <= 4e-5 * u_amplitude
     assert np.max(np.abs(np.diff(error, 2))) <= 1e-6 * u_amplitude
 
 
@@ -309,7 +310,11 @@ def test_expm_batched_on_a_stiff_non_normal_stack_matches_scipy_and_mpmath():
         exact = np.array(mp.expm(mp.matrix(a[i].tolist()), method="taylor").tolist(), dtype=float)
     finally:
         mp.mp.dps = 15
-    assert np.linalg.norm(got[i] - exact) / np.linalg.norm(exact) < 1e-11
+    # as accurate as scipy's own expm of the same member (both ~1e-11 here: the bound is the
+    # problem's conditioning, not a fixed number that one CPU's rounding happens to meet)
+    err = np.linalg.norm(got[i] - exact) / np.linalg.norm(exact)
+    err_scipy = np.linalg.norm(expected[i] - exact) / np.linalg.norm(exact)
+    assert err < 1e-10 and err <= 2.0 * err_scipy + 1e-12
 
 
 def test_extra_squarings_follow_the_pade_error_bound():

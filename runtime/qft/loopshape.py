@@ -207,7 +207,8 @@ def _refine(prob: ShapingProblem, ctrl: Controller, fixed: Sequence[int], maxite
     x0 = param.x0
     best, f_best = x0, merit(x0)
     budget = max(maxiter, 1)
-    x_sqp = sqp_refine(merit, best, max(10, budget // (4 * (param.n + 1))))
+    # a quarter of the budget at most: the Nelder-Mead polish always gets the rest
+    x_sqp = sqp_refine(merit, best, max(10, budget // (4 * (param.n + 1))), max_calls=budget // 4)
     f_sqp = merit(x_sqp)
     if f_sqp < f_best:
         best, f_best = x_sqp, f_sqp

@@ -477,8 +477,13 @@ def rhp_poles_of(controller: Controller) -> int:
 
 
 
+class _OutOfCalls(Exception):
+    """Raised inside SLSQP's callbacks when :func:`sqp_refine` has spent its evaluations."""
+
+
 def sqp_refine(merit: LoopMerit, x0: np.ndarray, maxiter: int, step: float = 1e-6,
-               active_db: float = math.inf, trust: float = math.inf) -> np.ndarray:
+               active_db: float = math.inf, trust: float = math.inf,
+               max_calls: int | None = None) -> np.ndarray:
     """Minimise the log cost of feedback subject to every (continuous) bound margin >= the
     safety margin and the Nyquist plot's distance to -1 above half its start value (at most
     0.1): SLSQP inside the search box, each iterate's value and Jacobians from one batch of
@@ -497,6 +502,12 @@ def sqp_refine(merit: LoopMerit, x0: np.ndarray, maxiter: int, step: float = 1e-
         Only bounds whose margin at ``x0`` is below ``margin_db + active_db`` are constraints.
     trust : float
         Half-width of the box around ``x0`` (log parameters) the step stays in.
+    max_calls : int, optional
+        Most merit evaluations (candidates, ``merit.calls``) the SQP may spend. SLSQP's line
+        searches cost ``n + 1`` candidates per trial point, so ``maxiter`` alone does not bound
+        them: from a start far outside its bounds one SQP once spent a whole refinement budget
+        on a worse point, leaving nothing to the Nelder-Mead polish that would have succeeded.
+        When the budget runs out the last completed iterate is returned.
 
     Returns
     -------
@@ -506,10 +517,16 @@ def sqp_refine(merit: LoopMerit, x0: np.ndarray, maxiter: int, step: float = 1e-
     n = x0.size
     eye = step * np.eye(n)
     memo: dict[bytes, tuple[np.ndarray, ...]] = {}
+    last_call = math.inf if max_calls is None else merit.calls + max_calls
+    iterates = [np.asarray(x0, float)]
+    if max_calls is not None and max_calls < 2 * (n + 1):  # not even one step
+        return iterates[0]
 
     def at(x: np.ndarray) -> tuple[np.ndarray, ...]:
         key = np.asarray(x, float).tobytes()
         if key not in memo:
+            if merit.calls + n + 1 > last_call:
+                raise _OutOfCalls
             memo.clear()
             c, m, d = merit.parts(np.vstack([x, x[None, :] + eye]))
             memo[key] = (c, m, d)
@@ -534,9 +551,14 @@ def sqp_refine(merit: LoopMerit, x0: np.ndarray, maxiter: int, step: float = 1e-
     lo_b = np.maximum(merit.param.lower, x0 - trust)
     hi_b = np.minimum(merit.param.upper, x0 + trust)
     box = list(zip(lo_b, hi_b))
-    res = scipy.optimize.minimize(lambda x: float(at(x)[0][0]), x0, method="SLSQP",
-                                  jac=lambda x: (at(x)[0][1:] - at(x)[0][0]) / step, bounds=box,
-                                  constraints=[{"type": "ineq", "fun": con, "jac": con_jac}],
-                                  options={"maxiter": int(maxiter), "ftol": 1e-7})
-    x = np.clip(np.asarray(res.x, float), merit.param.lower, merit.param.upper)
+    try:
+        res = scipy.optimize.minimize(lambda x: float(at(x)[0][0]), x0, method="SLSQP",
+                                      jac=lambda x: (at(x)[0][1:] - at(x)[0][0]) / step, bounds=box,
+                                      constraints=[{"type": "ineq", "fun": con, "jac": con_jac}],
+                                      callback=lambda xk: iterates.append(np.array(xk, float)),
+                                      options={"maxiter": int(maxiter), "ftol": 1e-7})
+        x = np.asarray(res.x, float)
+    except _OutOfCalls:
+        x = iterates[-1]
+    x = np.clip(x, merit.param.lower, merit.param.upper)
     return x if np.all(np.isfinite(x)) else x0
