@@ -88,6 +88,19 @@ def test_automatic_design_meets_every_spec_on_the_dense_sampling(evals):
     assert ev.cost["G_1e5"] < evals["paper"].cost["G_1e5"]
 
 
+def test_automatic_design_meets_every_spec_with_another_optimiser_budget(prob):
+    """The verdict does not hinge on one optimiser path. ``maxiter`` changes every refinement's
+    path (the Nelder-Mead polish spends its whole budget). 2000 once gave a design whose steps
+    failed in simulation. On an AMD EPYC (AVX-512) the default 1500 once gave an unstable loop:
+    SLSQP's line searches spent the whole refinement budget, so no polish ran. The SQP now gets a
+    quarter of it. Judged on the dense sampling, as the default design is."""
+    d = ac.automatic_design(prob, maxiter=2000)
+    assert d.info["family_passed"] and d.info["loop_feasible"], d.info["loop_shaping"]
+    checks = ac.evaluate(prob, d).checks
+    failed = {k: v for k, v in checks.items() if not v["passed"]}
+    assert not failed, failed
+
+
 def test_paper_design_robust_stability_matches_python_control(prob, evals):
     """The paper design's |T| peak on a vertex member, brute force with python-control."""
     ev = evals["paper"]

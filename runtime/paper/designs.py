@@ -137,9 +137,9 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
         seed/structure of the loop shaping (default :func:`_seed_structure`).
     n_starts : int
         refinement starts of the first ``shape_loop`` round: the seed, then perturbations of
-        the best design so far. On the paper's problem the seed's own start ends infeasible,
-        the first perturbation feasible and the second one best; a fourth start (the earlier
-        default) never won, so 3 gives the same design with a quarter fewer evaluations.
+        the best design so far. On the paper's problem (measured on an AMD EPYC, after the
+        SQP got a quarter of each start's budget) all three end feasible and the third is the
+        cheapest (cost of feedback 8.8e8, against 1.4e9 and 1.7e9).
     later_starts : int
         refinement starts of the later rounds (warm-started from the previous controller;
         on the paper's problem the warm start itself wins, so 1, the earlier 2 changed nothing).
@@ -152,15 +152,13 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     maxiter : int
         evaluation budget of each refinement start. On this problem the Nelder-Mead polish
         spends whatever it is given, and the end point moves with the budget as with any
-        change of path. Measured (after the secular FEM eigen-solver): 1500 meets all seven
-        specs on the dense sampling (cost of feedback 1.37e9, |G(j 1e5)| 2.3e7 V/mm); 2000 and
-        3000 meet the frequency specs and stability (costs 7.9e8, 1.15e9) but their simulated
-        steps overshoot by 4.9 and 135. That is a simulation defect, not the design:
-        :func:`~trilayer.runtime.qft.simulation.simulate_family`'s double-precision matrix
-        exponential of these stiff, non-normal closed loops has spectral radius 1.02 on the
-        1 ms step (433-448 of 628 members) while every pole has ``Re <= -0.9``; a frequency-domain
-        step reference and a 40-digit ``mpmath.expm`` show settled responses (see
-        ``test_step_simulation_of_a_maxiter_2000_design_matches_a_frequency_domain_reference``).
+        change of path. Measured (AMD EPYC, one BLAS thread in the shaper): 1000, 1500, 2000
+        and 3000 all meet the seven specs on the dense sampling, with costs of feedback 8.5e8,
+        8.8e8, 9.1e8 and 6.2e8 and |T| peaks 1.087-1.098 (limit 1.1); 1000 needs a second
+        round. Before the SQP's budget was capped the path was fragile: on the earlier machine 2000
+        and 3000 gave designs whose simulated steps diverged (a simulation defect, see
+        ``test_step_simulation_of_a_maxiter_2000_design_matches_a_frequency_domain_reference``),
+        and on the AMD machine the default 1500 ended unstable.
 
     Returns
     -------
