@@ -8,9 +8,12 @@ NumPy printer, so the output is byte-identical for any ``PYTHONHASHSEED``.
 
 A function whose entries are all polynomials in its arguments (the element matrices: exact
 multiples of a few monomials such as ``length**2*rho_a``) is emitted as a coefficient matrix, one
-row per entry and one column per monomial, times the stack of monomials: one matrix product per
-cache-sized block of the batch, written straight into the output (each output entry is written to
-memory once, and the few monomial rows of a block stay in cache). A function marked ``blocked``
+row per entry and one column per monomial, and each entry, one line per entry, as its nonzero
+coefficients times the monomials of a cache-sized block of the batch, written straight into the
+output (each output entry is written to memory once, and the few monomial rows of a block stay in
+cache). No matrix product: with a few monomials it is memory-bound, and OpenBLAS's threads spin
+on after every call (on a 2-core AMD EPYC that made the element matrices 1.8 times slower in CPU
+time than plain elementwise numpy: 107 against 59 ms). A function marked ``blocked``
 (the exact beam's responses, called on 10^5-10^6 points) evaluates its intermediate terms a block
 at a time as well; ``definitions`` name terms computed once before the common subexpressions
 (``u = exp(-lam)`` rather than sympy's separate ``exp(-lam)`` and ``exp(-2 lam)``).
@@ -343,7 +346,7 @@ def _render_coefficients(fn: Function, poly: _Polynomial) -> str:
 
 
 def _render_polynomial(fn: Function, poly: _Polynomial) -> str:
-    """Monomials of each block of the batch, then one matrix product per output and block."""
+    """Monomials of each block of the batch, then every output entry from them (:func:`_entry_lines`)."""
     lines = _signature_and_docstring(fn)
     lines.append("    # Outputs")
     lines += _allocations(fn)
@@ -351,17 +354,34 @@ def _render_polynomial(fn: Function, poly: _Polynomial) -> str:
     targets = ", ".join(names) + ("," if len(names) == 1 else "")
     blocks = ", ".join(f"{out.name}_block" for out in fn.outputs) + ("," if len(fn.outputs) == 1 else "")
     outputs = ", ".join(out.name for out in fn.outputs) + ("," if len(fn.outputs) == 1 else "")
-    lines += ["    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as",
-              "    # its exact combination of them: one matrix product per block, straight into the output.",
+    lines += ["    # Monomials of the arguments, a cache-sized block of the batch at a time, then every entry,",
+              "    # one by one, as its exact combination of them, straight into the output (no matmul: a",
+              "    # product with a few monomials is memory-bound, and BLAS threads keep spinning after it).",
               f'    with float_errors_raise("{fn.name}"):',
               f"        for ({targets}), ({blocks}), terms in batch_blocks(({targets}), ({outputs}), batch, "
               f"{len(poly.monomials)}):"]
     arguments = {a.symbol for a in fn.arguments}
     lines += [f"            {line}" for line in _monomial_chain(poly.monomials, arguments)]
     for out in fn.outputs:
-        lines.append(f"            numpy.matmul({_coefficients_name(fn, out)}, terms, out={out.name}_block)")
+        lines += [f"            {line}" for line in _entry_lines(fn, out, poly)]
     lines.append(f"    return {', '.join(out.name for out in fn.outputs)}")
     return "\n".join(lines) + "\n"
+
+
+def _entry_lines(fn: Function, out: Output, poly: _Polynomial) -> list[str]:
+    """One entry at a time: ``block[r] = sum_j C[r, j] terms[j]`` over the nonzero ``C[r, j]``."""
+    name = _coefficients_name(fn, out)
+    lines = []
+    for r, ((index, _), row) in enumerate(zip(out.entries(), poly.coefficients[out.name])):
+        entry = f"  # {out.name}[{', '.join(map(str, index))}]" if index else ""
+        target = f"{out.name}_block[{r}]"
+        nonzero = [j for j, c in enumerate(row) if c != 0]
+        if not nonzero:
+            lines.append(f"{target}.fill(0.0){entry}")
+            continue
+        lines.append(f"numpy.multiply(terms[{nonzero[0]}], {name}[{r}, {nonzero[0]}], out={target}){entry}")
+        lines += [f"{target} += {name}[{r}, {j}] * terms[{j}]" for j in nonzero[1:]]
+    return lines
 
 
 def _render_function(fn: Function) -> str:

@@ -123,8 +123,9 @@ def shape_functions(length: ArrayLike, x: ArrayLike) -> numpy.ndarray:
     (length, x), batch = broadcast_arguments("shape_functions", dict(length=length, x=x), positive=('length',))
     # Outputs
     N = numpy.empty((4,) + batch)
-    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
-    # its exact combination of them: one matrix product per block, straight into the output.
+    # Monomials of the arguments, a cache-sized block of the batch at a time, then every entry,
+    # one by one, as its exact combination of them, straight into the output (no matmul: a
+    # product with a few monomials is memory-bound, and BLAS threads keep spinning after it).
     with float_errors_raise("shape_functions"):
         for (length, x), (N_block,), terms in batch_blocks((length, x), (N,), batch, 6):
             terms[0] = 1
@@ -133,7 +134,16 @@ def shape_functions(length: ArrayLike, x: ArrayLike) -> numpy.ndarray:
             numpy.divide(terms[2], length, out=terms[3])
             numpy.multiply(terms[3], x, out=terms[4])
             numpy.divide(terms[4], length, out=terms[5])
-            numpy.matmul(_COEFFICIENTS_SHAPE_FUNCTIONS, terms, out=N_block)
+            numpy.multiply(terms[0], _COEFFICIENTS_SHAPE_FUNCTIONS[0, 0], out=N_block[0])  # N[0]
+            N_block[0] += _COEFFICIENTS_SHAPE_FUNCTIONS[0, 3] * terms[3]
+            N_block[0] += _COEFFICIENTS_SHAPE_FUNCTIONS[0, 5] * terms[5]
+            numpy.multiply(terms[1], _COEFFICIENTS_SHAPE_FUNCTIONS[1, 1], out=N_block[1])  # N[1]
+            N_block[1] += _COEFFICIENTS_SHAPE_FUNCTIONS[1, 2] * terms[2]
+            N_block[1] += _COEFFICIENTS_SHAPE_FUNCTIONS[1, 4] * terms[4]
+            numpy.multiply(terms[3], _COEFFICIENTS_SHAPE_FUNCTIONS[2, 3], out=N_block[2])  # N[2]
+            N_block[2] += _COEFFICIENTS_SHAPE_FUNCTIONS[2, 5] * terms[5]
+            numpy.multiply(terms[2], _COEFFICIENTS_SHAPE_FUNCTIONS[3, 2], out=N_block[3])  # N[3]
+            N_block[3] += _COEFFICIENTS_SHAPE_FUNCTIONS[3, 4] * terms[4]
     return N
 
 
@@ -181,14 +191,30 @@ def element_mass(length: ArrayLike, rho_a: ArrayLike) -> numpy.ndarray:
     (length, rho_a), batch = broadcast_arguments("element_mass", dict(length=length, rho_a=rho_a), positive=('length', 'rho_a'))
     # Outputs
     mass = numpy.empty((4, 4) + batch)
-    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
-    # its exact combination of them: one matrix product per block, straight into the output.
+    # Monomials of the arguments, a cache-sized block of the batch at a time, then every entry,
+    # one by one, as its exact combination of them, straight into the output (no matmul: a
+    # product with a few monomials is memory-bound, and BLAS threads keep spinning after it).
     with float_errors_raise("element_mass"):
         for (length, rho_a), (mass_block,), terms in batch_blocks((length, rho_a), (mass,), batch, 3):
             numpy.multiply(length, rho_a, out=terms[0])
             numpy.multiply(terms[0], length, out=terms[1])
             numpy.multiply(terms[1], length, out=terms[2])
-            numpy.matmul(_COEFFICIENTS_ELEMENT_MASS, terms, out=mass_block)
+            numpy.multiply(terms[0], _COEFFICIENTS_ELEMENT_MASS[0, 0], out=mass_block[0])  # mass[0, 0]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_MASS[1, 1], out=mass_block[1])  # mass[0, 1]
+            numpy.multiply(terms[0], _COEFFICIENTS_ELEMENT_MASS[2, 0], out=mass_block[2])  # mass[0, 2]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_MASS[3, 1], out=mass_block[3])  # mass[0, 3]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_MASS[4, 1], out=mass_block[4])  # mass[1, 0]
+            numpy.multiply(terms[2], _COEFFICIENTS_ELEMENT_MASS[5, 2], out=mass_block[5])  # mass[1, 1]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_MASS[6, 1], out=mass_block[6])  # mass[1, 2]
+            numpy.multiply(terms[2], _COEFFICIENTS_ELEMENT_MASS[7, 2], out=mass_block[7])  # mass[1, 3]
+            numpy.multiply(terms[0], _COEFFICIENTS_ELEMENT_MASS[8, 0], out=mass_block[8])  # mass[2, 0]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_MASS[9, 1], out=mass_block[9])  # mass[2, 1]
+            numpy.multiply(terms[0], _COEFFICIENTS_ELEMENT_MASS[10, 0], out=mass_block[10])  # mass[2, 2]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_MASS[11, 1], out=mass_block[11])  # mass[2, 3]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_MASS[12, 1], out=mass_block[12])  # mass[3, 0]
+            numpy.multiply(terms[2], _COEFFICIENTS_ELEMENT_MASS[13, 2], out=mass_block[13])  # mass[3, 1]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_MASS[14, 1], out=mass_block[14])  # mass[3, 2]
+            numpy.multiply(terms[2], _COEFFICIENTS_ELEMENT_MASS[15, 2], out=mass_block[15])  # mass[3, 3]
     return mass
 
 
@@ -236,14 +262,30 @@ def element_stiffness(EI: ArrayLike, length: ArrayLike) -> numpy.ndarray:
     (EI, length), batch = broadcast_arguments("element_stiffness", dict(EI=EI, length=length), positive=('EI', 'length'))
     # Outputs
     stiffness = numpy.empty((4, 4) + batch)
-    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
-    # its exact combination of them: one matrix product per block, straight into the output.
+    # Monomials of the arguments, a cache-sized block of the batch at a time, then every entry,
+    # one by one, as its exact combination of them, straight into the output (no matmul: a
+    # product with a few monomials is memory-bound, and BLAS threads keep spinning after it).
     with float_errors_raise("element_stiffness"):
         for (EI, length), (stiffness_block,), terms in batch_blocks((EI, length), (stiffness,), batch, 3):
             numpy.divide(EI, length, out=terms[0])
             numpy.divide(terms[0], length, out=terms[1])
             numpy.divide(terms[1], length, out=terms[2])
-            numpy.matmul(_COEFFICIENTS_ELEMENT_STIFFNESS, terms, out=stiffness_block)
+            numpy.multiply(terms[2], _COEFFICIENTS_ELEMENT_STIFFNESS[0, 2], out=stiffness_block[0])  # stiffness[0, 0]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_STIFFNESS[1, 1], out=stiffness_block[1])  # stiffness[0, 1]
+            numpy.multiply(terms[2], _COEFFICIENTS_ELEMENT_STIFFNESS[2, 2], out=stiffness_block[2])  # stiffness[0, 2]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_STIFFNESS[3, 1], out=stiffness_block[3])  # stiffness[0, 3]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_STIFFNESS[4, 1], out=stiffness_block[4])  # stiffness[1, 0]
+            numpy.multiply(terms[0], _COEFFICIENTS_ELEMENT_STIFFNESS[5, 0], out=stiffness_block[5])  # stiffness[1, 1]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_STIFFNESS[6, 1], out=stiffness_block[6])  # stiffness[1, 2]
+            numpy.multiply(terms[0], _COEFFICIENTS_ELEMENT_STIFFNESS[7, 0], out=stiffness_block[7])  # stiffness[1, 3]
+            numpy.multiply(terms[2], _COEFFICIENTS_ELEMENT_STIFFNESS[8, 2], out=stiffness_block[8])  # stiffness[2, 0]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_STIFFNESS[9, 1], out=stiffness_block[9])  # stiffness[2, 1]
+            numpy.multiply(terms[2], _COEFFICIENTS_ELEMENT_STIFFNESS[10, 2], out=stiffness_block[10])  # stiffness[2, 2]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_STIFFNESS[11, 1], out=stiffness_block[11])  # stiffness[2, 3]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_STIFFNESS[12, 1], out=stiffness_block[12])  # stiffness[3, 0]
+            numpy.multiply(terms[0], _COEFFICIENTS_ELEMENT_STIFFNESS[13, 0], out=stiffness_block[13])  # stiffness[3, 1]
+            numpy.multiply(terms[1], _COEFFICIENTS_ELEMENT_STIFFNESS[14, 1], out=stiffness_block[14])  # stiffness[3, 2]
+            numpy.multiply(terms[0], _COEFFICIENTS_ELEMENT_STIFFNESS[15, 0], out=stiffness_block[15])  # stiffness[3, 3]
     return stiffness
 
 
@@ -289,12 +331,28 @@ def tip_mass_matrix(length: ArrayLike, tip_mass: ArrayLike) -> numpy.ndarray:
     (length, tip_mass), batch = broadcast_arguments("tip_mass_matrix", dict(length=length, tip_mass=tip_mass), positive=('length',), nonnegative=('tip_mass',))
     # Outputs
     mass = numpy.empty((4, 4) + batch)
-    # Monomials of the arguments, a cache-sized block of the batch at a time, and every entry as
-    # its exact combination of them: one matrix product per block, straight into the output.
+    # Monomials of the arguments, a cache-sized block of the batch at a time, then every entry,
+    # one by one, as its exact combination of them, straight into the output (no matmul: a
+    # product with a few monomials is memory-bound, and BLAS threads keep spinning after it).
     with float_errors_raise("tip_mass_matrix"):
         for (length, tip_mass), (mass_block,), terms in batch_blocks((length, tip_mass), (mass,), batch, 1):
             terms[0] = tip_mass
-            numpy.matmul(_COEFFICIENTS_TIP_MASS_MATRIX, terms, out=mass_block)
+            mass_block[0].fill(0.0)  # mass[0, 0]
+            mass_block[1].fill(0.0)  # mass[0, 1]
+            mass_block[2].fill(0.0)  # mass[0, 2]
+            mass_block[3].fill(0.0)  # mass[0, 3]
+            mass_block[4].fill(0.0)  # mass[1, 0]
+            mass_block[5].fill(0.0)  # mass[1, 1]
+            mass_block[6].fill(0.0)  # mass[1, 2]
+            mass_block[7].fill(0.0)  # mass[1, 3]
+            mass_block[8].fill(0.0)  # mass[2, 0]
+            mass_block[9].fill(0.0)  # mass[2, 1]
+            numpy.multiply(terms[0], _COEFFICIENTS_TIP_MASS_MATRIX[10, 0], out=mass_block[10])  # mass[2, 2]
+            mass_block[11].fill(0.0)  # mass[2, 3]
+            mass_block[12].fill(0.0)  # mass[3, 0]
+            mass_block[13].fill(0.0)  # mass[3, 1]
+            mass_block[14].fill(0.0)  # mass[3, 2]
+            mass_block[15].fill(0.0)  # mass[3, 3]
     return mass
 
 

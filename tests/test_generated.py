@@ -252,7 +252,7 @@ def test_nonnegative_and_real_arguments_are_checked_by_their_own_rule():
         beam_element.shape_functions(1.0, np.nan)
 
 
-# --- polynomial outputs: coefficient matrix times monomials, block by block ---------------------
+# --- polynomial outputs: coefficients times monomials, entry by entry, block by block ---------------------
 
 def test_polynomial_functions_over_several_blocks_equal_sympy_lambdify(derived):
     # more than two blocks of the batch (the last one partial), one argument a broadcast scalar
@@ -275,7 +275,11 @@ def test_polynomial_functions_over_several_blocks_equal_sympy_lambdify(derived):
             reference[index] = sympy.lambdify([a.symbol for a in fn.arguments], expr, "numpy")(*arguments)
         assert generated.shape == fn.outputs[0].shape + batch
         scale = np.max(np.abs(reference))
-        np.testing.assert_allclose(generated, reference, rtol=1e-13, atol=1e-15 * scale, err_msg=name)
+        # both sides are rounded: a monomial such as x**3/length**3 carries three roundings and
+        # coefficients reach 3, so each side is off exact arithmetic by up to about
+        # 3 * 3 * eps / 2 = 1e-15 of the scale (measured against fractions.Fraction on the shape
+        # functions: 6e-16 for the package, as for the earlier matmul form): 2e-15 for the two
+        np.testing.assert_allclose(generated, reference, rtol=1e-13, atol=2e-15 * scale, err_msg=name)
 
 
 def test_polynomial_functions_of_an_empty_batch_are_empty():

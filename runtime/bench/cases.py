@@ -117,8 +117,9 @@ def _case_element_matrices(quick: bool, repeats: int) -> CaseResult:
         metric="max relative entry difference from sympy.lambdify",
         peak_memory_bytes=peak_memory(package),
         note="package: generated code, each matrix an exact 16 x 3 coefficient matrix times the "
-             "monomial stack (rho_a l, rho_a l^2, rho_a l^3; EI/l, EI/l^2, EI/l^3), one matmul per "
-             "16384-element block straight into the output, arguments checked; best plain: the textbook "
+             "monomial stack (rho_a l, rho_a l^2, rho_a l^3; EI/l, EI/l^2, EI/l^3), every entry written "
+             "in place from its nonzero coefficients (numpy.multiply(out=), no BLAS) in 16384-element "
+             "blocks, arguments checked; best plain: the textbook "
              "matrices rho_a l/420 [[156, 22 l, ...]] and EI/l^3 [[12, 6 l, ...]], each distinct entry "
              "written in place (numpy.multiply(out=)) and its mirror copied, in the same blocks; "
              "naive: sympy.lambdify(modules='numpy') of the same expressions "
