@@ -345,31 +345,56 @@ def _fourier_step(members, G, F, t):
     return np.stack([2.0 / np.pi * np.trapezoid(v, wf, axis=1) for v in g], axis=1)
 
 
-@pytest.mark.xfail(strict=True, reason="DEFECT in qft.simulation (not the design): the double "
-                   "matrix exponential of this stiff, non-normal closed loop loses its slow "
-                   "modes (spectral radius of phi 1.02 with every pole at Re <= -0.9), so the "
-                   "step specs of maxiter 2000/3000 designs fail on simulation error")
-def test_step_simulation_of_a_maxiter_2000_design_matches_a_frequency_domain_reference(prob):
-    """The 'fragile step specs' of issue 12: main's ``automatic_design(prob, maxiter=2000)``
-    (commit 401df6c, written out here) meets every frequency spec and is stable, yet its
-    simulated steps overshoot by 4.9 (3000: 135). The step responses of the 30 mg and 0 mg
-    vertex members, from the frequency response alone (:func:`_fourier_step`), settle
-    (y(1.2 s) within 0.3 % of 1); the state-space simulation must agree to 1e-3."""
+def _high_gain_design(which):
+    """Two automatic designs written out: ``"401df6c"``, main's ``automatic_design(prob,
+    maxiter=2000)`` at that commit (the 'fragile step specs' of issue 12: with the controller
+    realised as a cascade its simulated steps overshot by 4.9, 3000: 135), and ``"0fde787"``,
+    the same call at that commit on the development machine, whose two fast poles are 0.3 %
+    apart (as partial fractions their residues cancel; :func:`parallel_realisation` chains them)."""
     from trilayer.runtime.qft import (ComplexPole, ComplexZero, Controller, Gain, Integrator,
-                                      RealPole, RealZero, closed_loop_family, simulate_family)
-    zc = ComplexZero(24.822658403325356, 0.04064630123176645)
-    G = Controller((Gain(61.19705301560856), Integrator(1), RealZero(5.999999999999999), zc,
-                    RealZero(312.3758412596645), RealZero(11367.41218551301),
-                    RealPole(137.77276435391562), RealPole(2593.392693463695),
-                    RealPole(1439803.218498759), RealPole(444975.56926316314),
-                    RealPole(383350.40720213536)))
-    F = Controller((Gain(1.0), RealPole(12.849814378638612), zc, ComplexPole(zc.omega_n, 0.7),
-                    RealPole(60.0), RealPole(60.0)))
+                                      RealPole, RealZero)
+    if which == "401df6c":
+        zc = ComplexZero(24.822658403325356, 0.04064630123176645)
+        G = Controller((Gain(61.19705301560856), Integrator(1), RealZero(5.999999999999999), zc,
+                        RealZero(312.3758412596645), RealZero(11367.41218551301),
+                        RealPole(137.77276435391562), RealPole(2593.392693463695),
+                        RealPole(1439803.218498759), RealPole(444975.56926316314),
+                        RealPole(383350.40720213536)))
+        F = Controller((Gain(1.0), RealPole(12.849814378638612), zc, ComplexPole(zc.omega_n, 0.7),
+                        RealPole(60.0), RealPole(60.0)))
+    else:
+        zc = ComplexZero(24.751463957092618, 0.037909971976172636)
+        G = Controller((Gain(61.58178193450534), Integrator(1), RealZero(5.999999999999999), zc,
+                        RealZero(141.96473433990903), RealZero(7925.863572995756),
+                        RealPole(70.54109358818442), RealPole(1867.694409933508),
+                        RealPole(405260.7955617206), RealPole(406575.566143606),
+                        RealPole(1458468.9197602363)))
+        F = Controller((Gain(1.0), RealPole(12.732970760982203), zc, ComplexPole(zc.omega_n, 0.7),
+                        RealPole(60.0), RealPole(60.0)))
+    return G, F
+
+
+@pytest.mark.parametrize("which", ["401df6c", "0fde787"])
+def test_step_simulation_of_a_maxiter_2000_design_matches_a_frequency_domain_reference(prob, which):
+    """Step simulations of high-gain automatic designs (zpk gain ~4.5e14) against the step
+    responses of the 30 mg and 0 mg vertex members from the frequency response alone
+    (:func:`_fourier_step`), which settle (y(1.2 s) within 0.3 % of 1). With the controller
+    realised as a cascade inside the loop, the closed loop was so non-normal that the double
+    exponential was wrong: spectral radius of phi 1.02 and divergent steps for ``"401df6c"``,
+    errors of 4.7e-3 for ``"0fde787"``. With the parallel realisation of the controller
+    (:func:`~trilayer.runtime.qft.realisation.parallel_realisation`) both agree to 2e-7 (the
+    reference's own accuracy, measured on the development machine); the bound leaves a wide
+    margin for other machines' rounding."""
+    from trilayer.runtime.qft import closed_loop_family, simulate_family
+    G, F = _high_gain_design(which)
     f1 = prob.family.beam.omega[0][:prob.n_vertices]
     members = prob.family.subset(np.array([int(np.argmin(f1)), int(np.argmax(f1))]))
     t_check = (0.2, 0.4, 0.8, 1.2)
     ref = _fourier_step(members, G, F, t_check)
     assert np.all(np.abs(ref[:, -1] - 1.0) < 3e-3)     # the true responses have settled
-    sim = simulate_family(closed_loop_family(members, G, F), ac.STEP_TIME, reference=1.0)
+    loops = closed_loop_family(members, G, F)
+    sim = simulate_family(loops, ac.STEP_TIME, reference=1.0)
     idx = [int(np.argmin(np.abs(ac.STEP_TIME - x))) for x in t_check]
-    np.testing.assert_allclose(sim.output[:, idx], ref, atol=1e-3)
+    np.testing.assert_allclose(sim.output[:, idx], ref, atol=1e-5)
+    phi = loops.discretised(float(ac.STEP_TIME[1] - ac.STEP_TIME[0]))[0]
+    assert np.abs(np.linalg.eigvals(phi)).max() < 1.0

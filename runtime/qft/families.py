@@ -35,7 +35,7 @@ import numpy as np
 from .discretisation import discretise, double_step
 from .family_evaluator import FamilyEvaluator  # noqa: F401 (re-export)
 from .plant_families import StateSpaceFamily, as_state_space_family, family_frequency_response  # noqa: F401
-from .realisation import well_scaled_realisation
+from .realisation import parallel_realisation, well_scaled_realisation
 from .specs import SPEC_KINDS
 from .validation import check_omega, complex_array, lti_frequency_response
 
@@ -203,7 +203,8 @@ def closed_loop_family(plant: object, controller: object,
     """
     fam = as_state_space_family(plant)
     ap, bp, cp, dp = fam.batch_first()  # (m, n, n), (m, n, 1), (m, p, n), (m, p, 1)
-    ag, bg, cg, dg = well_scaled_realisation(controller, "controller")
+    # the controller in parallel form: a cascade makes high-gain loops too non-normal to simulate
+    ag, bg, cg, dg = parallel_realisation(controller, "controller")
     if prefilter is None:
         af, bf, cf, df = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
     else:
