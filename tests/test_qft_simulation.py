@@ -192,6 +192,49 @@ def _exact_step(num: list, den: list, t: np.ndarray) -> np.ndarray:
     return out
 
 
+@pytest.mark.parametrize("zeros, poles, gain, chained", [
+    ([-0.5, -20.0], [0.0, -3.0 + 4j, -3.0 - 4j], 7.0, 0),  # integrator and a complex pair
+    ([1.0], [-1e4, -1.0], -5.0, 0),  # non-minimum phase zero, spread poles
+    ([-6.0, -142.0, -7926.0], [0.0, -70.5, -1868.0, -4.0526e5, -4.0658e5, -1.4585e6], 4.7e14, 1),
+    ([-3.0], [-1.0, -1.3, -1.6, -2.0, -50.0], 3.0, 3),  # a chain of four poles
+])
+def test_parallel_realisation_of_strictly_proper_systems(zeros, poles, gain, chained):
+    """Partial fractions (real poles, 2 x 2 blocks for pairs) and chains for clusters of real
+    poles (``chained`` couplings below the diagonal): the transfer function, to 1e-9 of its
+    peak (a roll-off steeper than 1/s is a cancellation among the branches, so far above the
+    poles the error is small against the peak, not against the tiny ``|G|`` there)."""
+    sys = control.tf(control.zpk(zeros, poles, gain))
+    mats = sim.parallel_realisation(sys)
+    a = mats[0]
+    assert np.count_nonzero(np.tril(a, -1)) - sum(np.iscomplex(poles)) // 2 == chained
+    assert mats[3][0, 0] == 0.0
+    omega = np.logspace(-2, 7, 40)
+    s_ = 1j * omega
+    expected = gain * np.prod([s_ - z for z in zeros], axis=0) / np.prod([s_ - p for p in poles], axis=0)
+    got = np.array([(mats[2] @ np.linalg.solve(x * np.eye(a.shape[0]) - a, mats[1]))[0, 0] for x in s_])
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("sys", [
+    control.tf(control.zpk([], [-1.0, -1.0, -1.0], 2.0)),           # repeated poles
+    control.tf(control.zpk([-1.0], [0.0, 0.0, -5.0], 2.0)),          # double integrator
+    control.tf(control.zpk([-1.0, -2.0], [-10.0, -20.0], 1.0)),      # biproper
+    control.tf(control.zpk([], [-10.0, -11.0 + 1j, -11.0 - 1j], 1.0)),  # pair near a real pole
+    control.ss([[-1.0, 1.0], [0.0, -2.0]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]),
+])
+def test_parallel_realisation_falls_back_to_the_cascade(sys):
+    got, expected = sim.parallel_realisation(sys), sim.well_scaled_realisation(sys)
+    for x, y in zip(got, expected):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_parallel_realisation_rejects_bad_input():
+    with pytest.raises(ValueError, match="controller"):
+        sim.parallel_realisation(control.tf([1.0, 0.0, 0.0], [1.0, 1.0]), "controller")
+    with pytest.raises((TypeError, ValueError), match="controller"):
+        sim.parallel_realisation("G", "controller")
+
+
 @pytest.mark.parametrize("omega_n, zeta, gain", [(20.0, 0.03, 1.0), (25.0, 0.05, 0.5)])
 def test_eq40_eq41_closed_loop_step_matches_exact(omega_n, zeta, gain):
     """Stiff loop: the paper's G (poles to -2.1e7) and F on a lightly damped second-order plant."""

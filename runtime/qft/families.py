@@ -176,8 +176,11 @@ def closed_loop_family(plant: object, controller: object,
     plant : see :func:`as_state_space_family`
         The plant family; output row 0 is fed back.
     controller : control.LTI or zpk-like object
-        SISO feedback controller ``G`` (``u = G (F r - y - n)``); see
-        :func:`well_scaled_realisation`.
+        SISO feedback controller ``G`` (``u = G (F r - y - n)``), realised by
+        :func:`~trilayer.runtime.qft.realisation.parallel_realisation` (partial fractions when
+        strictly proper with distinct poles, else the cascade of :func:`well_scaled_realisation`):
+        a cascade inside a high-gain loop makes the closed-loop matrix too non-normal for its
+        double-precision exponential.
     prefilter : control.LTI or zpk-like object, optional
         SISO prefilter ``F``; ``None`` means ``F = 1``.
 

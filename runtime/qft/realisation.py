@@ -290,6 +290,11 @@ def parallel_realisation(sys: object, name: str = "sys") -> tuple[np.ndarray, ..
       (the cascade: 1.2-2.1e-5, at the ``eps |G(inf)/G(0)|`` floor);
     * state-space input, which keeps its own realisation.
 
+    A roll-off steeper than ``1/s`` is a cancellation among the branches: far above the poles
+    the error is about ``eps sum_i |r_i| / omega``, small against the peak of ``|G|`` but not
+    against ``|G|`` there (the cascade keeps the roll-off to a few ulps).  The actuator's
+    designs roll off as ``1/s``.
+
     Parameters
     ----------
     sys : control.TransferFunction, control.StateSpace or zpk-like object
@@ -311,9 +316,9 @@ def parallel_realisation(sys: object, name: str = "sys") -> tuple[np.ndarray, ..
     --------
     >>> import control, numpy as np
     >>> from trilayer.runtime.qft.realisation import parallel_realisation
-    >>> a, b, c, d = parallel_realisation(control.tf([1.0, 3.0], [1.0, 3.0, 2.0]))
-    >>> np.diag(a).tolist(), (c * b.T).round(12).tolist()     # (s + 3)/((s + 1)(s + 2))
-    ([-1.0, -2.0], [[2.0, -1.0]])
+    >>> a, b, c, d = parallel_realisation(control.tf([1.0, 3.0], [1.0, 11.0, 10.0]))
+    >>> np.diag(a).tolist(), (c * b.T).round(12).tolist()     # (s + 3)/((s + 1)(s + 10))
+    ([-1.0, -10.0], [[0.222222222222, 0.777777777778]])
     """
     check_siso(sys, name)
     if isinstance(sys, control.StateSpace):

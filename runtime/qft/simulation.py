@@ -20,8 +20,17 @@ Stiffness
 ---------
 Controllers with poles spread over many decades (the paper's Eq. (40) has poles near -56,
 -6.3e4 and -2.1e7 and coefficients spanning 1e13) are never realised from raw polynomial
-coefficients: :func:`well_scaled_realisation` builds a cascade of first- and second-order
-sections from zeros, poles and gain and equilibrates it with a diagonal similarity.
+coefficients.  Inside the loop (:func:`closed_loop_family`) a strictly proper controller with
+distinct poles is realised in parallel form
+(:func:`~trilayer.runtime.qft.realisation.parallel_realisation`: partial fractions, chains for
+clusters of nearby real poles); the others (Eq. (40) is biproper) as the cascade of first- and
+second-order sections of :func:`well_scaled_realisation`, equilibrated with a diagonal
+similarity.  The realisation decides whether the loop can be simulated in double precision at
+all: with a high-gain automatic design of the actuator (zpk gain ~4.5e14) the cascade made the
+closed-loop matrix so non-normal (slow eigenvalues with condition numbers 1e10-1e11 after
+balancing) that the one-step matrix had spectral radius 1.02 although every pole has
+``Re <= -0.9``, and the steps diverged; in parallel form the same loop's steps agree with a
+40-digit exponential to 2e-8 of the amplitude (control voltage 9e-5), see the README.
 
 Accuracy floor of a biproper controller with a huge high-frequency gain: in any state-space
 form the controller output is ``u = D_G e + C_G x_G`` with ``D_G = G(inf)``, so at low
