@@ -4,8 +4,9 @@ One routine, :func:`closed_loop_stability` (plant first, then controller):
 
 * a rational plant family (anything :func:`~trilayer.runtime.qft.families.as_state_space_family`
   accepts, including one python-control system) uses the eigenvalues of every member's
-  closed-loop state matrix (well-scaled realisation of ``G``), so a cancelled unstable mode
-  counts as unstable; with a prefilter its own poles are added (the loop is block triangular);
+  closed-loop state matrix (``G`` realised as in :func:`closed_loop_family`), so a cancelled
+  unstable mode counts as unstable; with a prefilter its own poles are added (the loop is block
+  triangular);
 * a callable ``plant(omega) -> P0(j omega)`` (e.g. an irrational nominal plant) uses the Nyquist
   criterion on an adaptive grid;
 * a frequency-response-only family, a callable ``plant(omega) -> (m, n)`` with the open-loop
@@ -175,9 +176,10 @@ def closed_loop_stability(plant: Any, controller: Any = None, prefilter: Any = N
                 and not hasattr(plant, "a"):
             raise TypeError(f"plant: expected a plant family, a python-control system or a callable, "
                             f"got {type(plant).__name__}")
-        # the loop is assembled from the equilibrated zpk cascade of G, plant states first: a
-        # Bode-gain realisation has entries up to 1e20 for a phase-stabilising actuator
-        # controller, and its eigenvalues put slow poles in the right half-plane
+        # the loop is assembled from G's zpk data, plant states first (parallel form, else the
+        # equilibrated cascade: see closed_loop_family): a Bode-gain realisation has entries up
+        # to 1e20 for a phase-stabilising actuator controller, and its eigenvalues put slow
+        # poles in the right half-plane
         loops = closed_loop_family(as_state_space_family(plant), controller)
     poles = loops.poles()
     if prefilter is not None and not isinstance(plant, ClosedLoopFamily):
