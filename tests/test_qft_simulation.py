@@ -221,6 +221,8 @@ def test_parallel_realisation_of_strictly_proper_systems(zeros, poles, gain, cha
     control.tf(control.zpk([-1.0, -2.0], [-10.0, -20.0], 1.0)),      # biproper
     control.tf(control.zpk([], [-10.0, -11.0 + 1j, -11.0 - 1j], 1.0)),  # pair near a real pole
     control.ss([[-1.0, 1.0], [0.0, -2.0]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]),
+    # 30 poles over four decades: the branches would cancel by 3e17 at the output
+    control.tf(control.zpk(-np.geomspace(1.3, 8e3, 20), -np.geomspace(1.0, 1e4, 30), 1e7)),
 ])
 def test_parallel_realisation_falls_back_to_the_cascade(sys):
     got, expected = sim.parallel_realisation(sys), sim.well_scaled_realisation(sys)

@@ -20,11 +20,19 @@ from .validation import check_siso, zeros_poles_gain
 __all__ = ["well_scaled_realisation", "parallel_realisation", "series", "unity_feedback_matrix",
            "state_space_arrays"]
 
-#: Relative distance ``|p_i - p_j| / max(|p_i|, |p_j|)`` below which :func:`parallel_realisation`
-#: puts two real poles in one chain instead of two partial-fraction branches (whose residues of
-#: opposite sign, ~1/distance times ``G``, made a closed loop with poles 0.3 % apart unstable in
-#: simulation).
+#: Relative distance ``|p - q| / max(|p|, |q|)`` from the smallest pole ``q`` of a cluster within
+#: which :func:`parallel_realisation` chains real poles instead of giving each a partial-fraction
+#: branch (residues of opposite sign, ~1/distance times ``G``, made a closed loop with poles
+#: 0.3 % apart unstable in simulation).
 PARALLEL_CLUSTER = 0.5
+
+#: Largest factor by which the branches of :func:`parallel_realisation` may cancel at the
+#: output (:func:`_cancellation`): ``eps * 1e11 ~ 1e-5`` of ``|G|``, the floor a biproper
+#: controller with ``G(inf)/G(0) ~ 1e11`` (Eq. (40)) has in any realisation.  Beyond it (e.g.
+#: 30 poles spread densely over four decades: 3e17) the cascade is kept.  The actuator's
+#: automatic designs reach 1e9-2e9 (fast branches of ~5e8 each cancel to ``|G|`` of a few
+#: near the PI zero).
+PARALLEL_MAX_CANCELLATION = 1e11
 
 #: Relative distance below which poles count as repeated: :func:`parallel_realisation` then keeps
 #: the cascade (the divided differences of :func:`_chain` would lose more than three digits).
@@ -202,20 +210,39 @@ def well_scaled_realisation(sys: object, name: str = "sys") -> tuple[np.ndarray,
 
 
 def _real_clusters(real: list[float]) -> list[list[float]] | None:
-    """Sorted real poles grouped into clusters of neighbours closer than
-    :data:`PARALLEL_CLUSTER` (relative); ``None`` if two poles are (nearly) repeated."""
+    """Real poles by magnitude, grouped into clusters within :data:`PARALLEL_CLUSTER` (relative)
+    of the cluster's smallest pole (so a cluster spans at most a factor of 2: divided
+    differences over nodes spread wider grow without bound); ``None`` if two poles are
+    (nearly) repeated."""
     clusters: list[list[float]] = []
     for p in sorted(real, key=abs):
         if clusters:
             q = clusters[-1][-1]
-            gap, size = abs(p - q), max(abs(p), abs(q))
-            if gap <= PARALLEL_MIN_SEPARATION * size:
+            if abs(p - q) <= PARALLEL_MIN_SEPARATION * max(abs(p), abs(q)):
                 return None
-            if gap <= PARALLEL_CLUSTER * size:
+            first = clusters[-1][0]
+            if abs(p - first) <= PARALLEL_CLUSTER * max(abs(p), abs(first)):
                 clusters[-1].append(p)
                 continue
         clusters.append([p])
     return clusters
+
+
+def _cancellation(a: np.ndarray, b: np.ndarray, c: np.ndarray, zeros: np.ndarray, poles: np.ndarray,
+                  gain: float) -> float:
+    """``max sum_i |c_i x_i(j w)| / |G(j w)|`` of a realisation ``(a, b, c)`` of ``G`` over
+    frequencies 10 % either side of every pole and zero magnitude: the factor by which the
+    rounding errors of the states' contributions to the output exceed ``eps |G|``."""
+    corners = np.unique(np.abs(np.concatenate([zeros, poles])))
+    corners = corners[corners > 0]
+    if corners.size == 0:
+        return 1.0
+    s = 1j * np.concatenate([0.9 * corners, 1.1 * corners])
+    x = np.linalg.solve(s[:, None, None] * np.eye(a.shape[0]) - a, np.broadcast_to(b, (s.size,) + b.shape))
+    g = gain * np.prod(s[:, None] - zeros[None, :], axis=1) / np.prod(s[:, None] - poles[None, :], axis=1)
+    terms = np.abs(c[0][None, :] * x[:, :, 0]).sum(axis=1)
+    ok = np.abs(g) > 0
+    return float(np.max(terms[ok] / np.abs(g[ok]), initial=1.0))
 
 
 def _pairs_isolated(real: list[float], pairs: list[complex]) -> bool:
@@ -266,10 +293,10 @@ def parallel_realisation(sys: object, name: str = "sys") -> tuple[np.ndarray, ..
 
     ``G(s) = sum_i r_i / (s - p_i)`` over well separated poles: one first-order branch per real
     pole, one 2 x 2 real modal block per complex pair, and one short chain per cluster of real
-    poles closer than :data:`PARALLEL_CLUSTER` (relative, :func:`_chain`); every branch is
-    driven by the input and summed at the output, ``|b| = |c|`` within a branch.  The residues
-    are products of root differences, ``r_i = k prod(p_i - z) / prod_(j != i)(p_i - p_j)``,
-    accurate to a few ulps.
+    poles within :data:`PARALLEL_CLUSTER` (relative) of its smallest (:func:`_chain`); every
+    branch is driven by the input and summed at the output, ``|b| = |c|`` within a branch.
+    The residues are products of root differences,
+    ``r_i = k prod(p_i - z) / prod_(j != i)(p_i - p_j)``, accurate to a few ulps.
 
     Why not the cascade of :func:`well_scaled_realisation` inside a feedback loop: in a cascade a
     slow mode of the closed loop is seen (its left eigenvector lives) in other states than those
@@ -284,6 +311,8 @@ def parallel_realisation(sys: object, name: str = "sys") -> tuple[np.ndarray, ..
 
     * repeated or nearly repeated poles (closer than :data:`PARALLEL_MIN_SEPARATION`, a double
       integrator) and complex pairs near other poles or near the real axis;
+    * branches that cancel at the output by more than :data:`PARALLEL_MAX_CANCELLATION` near
+      a pole or zero frequency (many poles spread densely over decades);
     * biproper systems: with a huge feedthrough (the paper's Eq. (40), ``G(inf) = 3.24e10``,
       ``G(0) = 0.34``) the fastest branch must cancel ``D e`` to 1e-11 at low frequency, and
       in a closed loop the simulated control voltage was off by 1.5-6e-2 of its amplitude
@@ -309,8 +338,9 @@ def parallel_realisation(sys: object, name: str = "sys") -> tuple[np.ndarray, ..
 
     Raises
     ------
-    ValueError
-        If ``sys`` is improper or its realisation is not finite (as :func:`well_scaled_realisation`).
+    TypeError, ValueError
+        If ``sys`` is not a SISO system, is improper, or its realisation is not finite (as
+        :func:`well_scaled_realisation`).
 
     Examples
     --------
@@ -359,9 +389,9 @@ def parallel_realisation(sys: object, name: str = "sys") -> tuple[np.ndarray, ..
     b = np.concatenate([blk[1] for blk in blocks], axis=0)
     c = np.concatenate([blk[2] for blk in blocks], axis=1)
     d = np.zeros((1, 1))  # strictly proper
-    for x, part in zip((a, b, c, d), "ABCD"):
-        if not np.all(np.isfinite(x)):
-            raise ValueError(f"{name}: realisation has non-finite entries in {part}")
+    if not all(np.all(np.isfinite(x)) for x in (a, b, c)) \
+            or _cancellation(a, b, c, zeros, poles, gain) > PARALLEL_MAX_CANCELLATION:
+        return well_scaled_realisation(sys, name)
     return a, b, c, d
 
 
