@@ -162,6 +162,7 @@ def plot_bounds(
     bounds: Bound | Sequence[Bound] | BoundSet, ax: Axes | None = None,
     mag_range_db: tuple[float, float] = (-60.0, 60.0), n_mag: int = 400, shade: bool = False,
     grid: bool = True, labels: Sequence[str] | None = None, colors: Sequence[Any] | None = None,
+    legend: bool = True,
 ) -> tuple[Figure, Axes]:
     """Bounds on the nominal open loop as labelled curves, one colour per bound.
 
@@ -187,6 +188,9 @@ def plot_bounds(
         Labels (default: the frequency of each bound, else its spec).
     colors : sequence of matplotlib colors, optional
         One colour per bound (default: tab10, or viridis beyond 10 bounds).
+    legend : bool
+        Add the legend of the two line styles (a caller that writes its own legend, such as
+        :func:`plot_nichols`, skips building one it would replace).
 
     Returns
     -------
@@ -226,9 +230,10 @@ def plot_bounds(
         _label_bound(ax, b, text, color, (0.1 + 0.8 * (i / max(n - 1, 1))), (lo, hi))
     if grid:
         add_nichols_grid(ax)
-    handles = [Line2D([], [], color="0.3", ls="-", label="solid: loop on or above"),
-               Line2D([], [], color="0.3", ls="--", label="dashed: loop on or below")]
-    ax.legend(handles=handles, fontsize="small", title="bounds labelled at the curve", **_OUTSIDE)
+    if legend:
+        handles = [Line2D([], [], color="0.3", ls="-", label="solid: loop on or above"),
+                   Line2D([], [], color="0.3", ls="--", label="dashed: loop on or below")]
+        ax.legend(handles=handles, fontsize="small", title="bounds labelled at the curve", **_OUTSIDE)
     return fig, ax
 
 
@@ -286,7 +291,7 @@ def _loop_nichols(loop: Any, omega: Any) -> tuple[np.ndarray, np.ndarray, np.nda
 def plot_loop(
     loop: control.LTI | np.ndarray, omega: np.ndarray, ax: Axes | None = None,
     marks: Sequence[float] | None = None, grid: bool = True, label: str = "nominal loop L0",
-    mark_colors: Sequence[Any] | None = None,
+    mark_colors: Sequence[Any] | None = None, legend: bool = True,
 ) -> tuple[Figure, Axes]:
     """The nominal open loop on the Nichols chart with marked frequencies and the critical point.
 
@@ -311,6 +316,10 @@ def plot_loop(
         Legend entry of the loop.
     mark_colors : sequence of matplotlib colors, optional
         One colour per mark (e.g. the colour of the bound at that frequency); default black.
+    legend : bool
+        Add the loop, the marks and the critical point to the axes' legend (a caller that
+        writes its own legend, such as :func:`plot_nichols`, skips building one it would
+        replace).
 
     Returns
     -------
@@ -352,10 +361,11 @@ def plot_loop(
     for text, x, y, c in pending:  # at the mark, in a free corner; skipped where none is free
         place_label(ax, [(x, y)], text, color=c, gid="loop_mark")
     handles.append(next(ln for ln in ax.lines if ln.get_gid() == "critical_point"))
-    old = ax.get_legend()
-    before = list(old.legend_handles) if old is not None else []
-    title = old.get_title().get_text() if old is not None else None
-    ax.legend(handles=before + handles, fontsize="small", title=title or None, **_OUTSIDE)
+    if legend:
+        old = ax.get_legend()
+        before = list(old.legend_handles) if old is not None else []
+        title = old.get_title().get_text() if old is not None else None
+        ax.legend(handles=before + handles, fontsize="small", title=title or None, **_OUTSIDE)
     if grid and not any(ln.get_gid() == "m_contour" for ln in ax.lines):
         add_nichols_grid(ax)
     return fig, ax
@@ -522,7 +532,7 @@ def plot_nichols(
         raise ValueError("template_omega needs a template")
     colors = _colors(len(items))
     fig, ax = nichols_axes(ax)
-    plot_bounds(items, ax=ax, mag_range_db=mag_range_db, grid=False, colors=colors)
+    plot_bounds(items, ax=ax, mag_range_db=mag_range_db, grid=False, colors=colors, legend=False)
     w, resp, phase, mag = _loop_nichols(loop, omega)
     color_of = {b.omega: c for b, c in zip(items, colors) if b.omega is not None}
     if marks is None:
@@ -530,7 +540,8 @@ def plot_nichols(
     marks = sorted(float(f) for f in marks)
     mark_colors = [next((c for f0, c in color_of.items() if np.isclose(f, f0, rtol=1e-6)), "k")
                    for f in marks]
-    plot_loop(resp, w, ax=ax, marks=marks, grid=False, label=loop_label, mark_colors=mark_colors)
+    plot_loop(resp, w, ax=ax, marks=marks, grid=False, label=loop_label, mark_colors=mark_colors,
+              legend=False)  # this function's legend below replaces theirs
     handles = [Line2D([], [], color="0.3", ls="-", label="solid: loop on or above"),
                Line2D([], [], color="0.3", ls="--", label="dashed: loop on or below"),
                Line2D([], [], color="k", lw=1.5, label=loop_label),
