@@ -15,6 +15,7 @@ Run ``python -m trilayer.runtime.report.figures_timing [--full] [--repeat N]`` f
 from __future__ import annotations
 
 import argparse
+import gc
 import time
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -108,7 +109,10 @@ def figure_builders(inputs: Mapping[str, Any]) -> dict[str, Callable[[], Any]]:
 def render_figures(inputs: Mapping[str, Any], dpi: int = REPORT_DPI) -> dict[str, float]:
     """CPU seconds (:func:`time.process_time`) to build each figure and write it as PNG.
 
-    The PNG is written as :meth:`Report.figure` writes it (``bbox_inches="tight"``) into memory.
+    The PNG is written as :meth:`Report.figure` writes it (:func:`~trilayer.runtime.report.html.figure_png`)
+    into memory. The inputs are frozen out of the garbage collector's generations while the
+    figures are drawn (``gc.freeze``), as ``trilayer reproduce`` freezes the results of its
+    earlier stages at every stage boundary.
 
     Parameters
     ----------
@@ -125,11 +129,15 @@ def render_figures(inputs: Mapping[str, Any], dpi: int = REPORT_DPI) -> dict[str
     from trilayer.runtime.report.html import figure_png
 
     seconds = {}
-    for name, build in figure_builders(inputs).items():
-        t0 = time.process_time()
-        fig = build()
-        figure_png(fig, dpi)
-        seconds[name] = time.process_time() - t0
+    gc.freeze()
+    try:
+        for name, build in figure_builders(inputs).items():
+            t0 = time.process_time()
+            fig = build()
+            figure_png(fig, dpi)
+            seconds[name] = time.process_time() - t0
+    finally:
+        gc.unfreeze()
     return seconds
 
 

@@ -27,6 +27,7 @@ Layout of the output folder::
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib.metadata
 import os
 import pathlib
@@ -155,6 +156,11 @@ class _Progress:
 
     def __call__(self, stage: str) -> None:
         done = self.finish()
+        # the earlier stages' results live to the end of the run: move them out of the cyclic
+        # garbage collector's generations (CPython's gc.freeze) so that its full collections
+        # inside this stage do not scan them again (about 7 % of the figure rendering);
+        # thawed at the end of run()
+        gc.freeze()
         self.k += 1
         self.stage = stage
         print(f"{_PROG}: [{self.k}/{self.n}] {stage} (t = {self.elapsed():.1f} s{done})",
@@ -229,6 +235,7 @@ def run(out: str | os.PathLike = DEFAULT_OUT, *, params_file: str | os.PathLike 
     finally:
         if isinstance(tick, _Progress):
             tick.finish()  # stops the heartbeat, also when a stage fails
+            gc.unfreeze()
     if isinstance(tick, _Progress):
         print(f"{_PROG}: wrote {path.resolve()} in {tick.elapsed():.1f} s, "
               f"{time.process_time():.1f} CPU-s in all (" + "; ".join(
