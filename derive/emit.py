@@ -369,12 +369,18 @@ def _render_polynomial(fn: Function, poly: _Polynomial) -> str:
 
 
 def _entry_lines(fn: Function, out: Output, poly: _Polynomial) -> list[str]:
-    """One entry at a time: ``block[r] = sum_j C[r, j] terms[j]`` over the nonzero ``C[r, j]``."""
+    """One entry at a time: ``block[r] = sum_j C[r, j] terms[j]`` over the nonzero ``C[r, j]``;
+    an entry equal to an earlier one (a symmetric matrix's mirror) is copied from it."""
     name = _coefficients_name(fn, out)
     lines = []
+    first: dict[tuple, int] = {}
     for r, ((index, _), row) in enumerate(zip(out.entries(), poly.coefficients[out.name])):
         entry = f"  # {out.name}[{', '.join(map(str, index))}]" if index else ""
         target = f"{out.name}_block[{r}]"
+        if tuple(row) in first:
+            lines.append(f"{target} = {out.name}_block[{first[tuple(row)]}]{entry}")
+            continue
+        first[tuple(row)] = r
         nonzero = [j for j, c in enumerate(row) if c != 0]
         if not nonzero:
             lines.append(f"{target}.fill(0.0){entry}")

@@ -4,11 +4,11 @@
 """Provenance of ``generated/``: the sympy that emitted it and what it was emitted from."""
 
 SYMPY_VERSION = '1.14.0'
-DERIVE_SOURCES_SHA256 = 'e687443f5002937a96ed1bac09e356b31ed44f966c3f6dcf7d4f73b207eb5754'
+DERIVE_SOURCES_SHA256 = '3fa7d7510477c5d6fba73088e0e4ea6f1b6db02b449aba23c100d9b5e2a3bce6'
 FILES_SHA256 = {'__init__.py': '4499bd0924935d6653ffac151926a501bf177a3bd3668a28a79565f097a7cfe1',
  '_support.py': '9d1af0c6abd4c2cd670e435760aef51d0b053ba9fec8e70e217e82b78f662757',
  'admittance_series.py': '9394e5a9cc1145e796daa441e8ad0ffe1282a92c32b2427bcd74772cdb7234db',
- 'beam_element.py': 'd81845e8c9d7cd60c71344e3d990965211b87acab67e1c796c9532bbeaef5096',
+ 'beam_element.py': '56743bd3566315d42ed4854f945d283806d8791088702a37b8dea2a8f36ad0e7',
  'beam_exact.py': '7f31816ee4802bb8a3c688961cb0730e03f18eb5cb0a16ed780cea4acbf8cb29',
  'coupling.py': '0da994d3d7c7e324f3caf8b7fe749a944526e7189da3cb17caf89f6b8175d2ef',
  'errata.py': '9b2e3ae9c2f42d057c90c1f6cc801d252b0b2cda34c5c489d5a7bc2d638ef93d'}
