@@ -423,10 +423,16 @@ def _render_module(module: Module) -> str:
 
 def modules() -> list[Module]:
     """Every module of ``generated/``, in the order they are written (the list is
-    :mod:`trilayer.derive.catalogue`, which builds on this module's classes)."""
+    :mod:`trilayer.derive.catalogue`, which builds on this module's classes), derived once per
+    process: :func:`render`, :func:`lambdified` and the tests share one derivation."""
+    return list(_modules())
+
+
+@functools.cache
+def _modules() -> tuple[Module, ...]:
     from trilayer.derive import catalogue
 
-    return catalogue.modules()
+    return tuple(catalogue.modules())
 
 
 def lambdified(module: str, function: str):

@@ -4,7 +4,7 @@
 """Provenance of ``generated/``: the sympy that emitted it and what it was emitted from."""
 
 SYMPY_VERSION = '1.14.0'
-DERIVE_SOURCES_SHA256 = '3fa7d7510477c5d6fba73088e0e4ea6f1b6db02b449aba23c100d9b5e2a3bce6'
+DERIVE_SOURCES_SHA256 = 'f2cfd349d1c30a5a8a459be9e403fe7bb4dcd7c8a853d4f6daba02ff9182a4ac'
 FILES_SHA256 = {'__init__.py': '4499bd0924935d6653ffac151926a501bf177a3bd3668a28a79565f097a7cfe1',
  '_support.py': '9d1af0c6abd4c2cd670e435760aef51d0b053ba9fec8e70e217e82b78f662757',
  'admittance_series.py': '9394e5a9cc1145e796daa441e8ad0ffe1282a92c32b2427bcd74772cdb7234db',
