@@ -474,7 +474,11 @@ def _render() -> tuple[tuple[str, str], ...]:
         files[f"{module.name}.py"] = _render_module(module)
     listing = "\n".join(f"- ``{m.name}``: {m.summary.strip().splitlines()[0]}" for m in mods)
     files["__init__.py"] = (HEADER.format(source="emit.py")
-                            + f'"""Code emitted by ``trilayer derive``; never edited by hand.\n\n{listing}\n"""\n')
+                            + f'"""Code emitted by ``trilayer derive``; never edited by hand.\n\n{listing}\n\n'
+                            + "``SYMPY_VERSION`` and ``DERIVE_SOURCES_SHA256``: the sympy that emitted it and the "
+                            + 'hash of the derive/ sources\n(from ``_manifest``).\n"""\n\n'
+                            + "from ._manifest import DERIVE_SOURCES_SHA256, SYMPY_VERSION\n\n"
+                            + '__all__ = ["DERIVE_SOURCES_SHA256", "SYMPY_VERSION"]\n')
     hashes = {name: hashlib.sha256(text.encode()).hexdigest() for name, text in sorted(files.items())}
     files["_manifest.py"] = (
         HEADER.format(source="emit.py")

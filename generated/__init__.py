@@ -8,4 +8,11 @@
 - ``admittance_series``: Electrochemical admittance of the trilayer (paper Eq. 7-10).
 - ``coupling``: Electromechanical coupling: from the admittance to the actuation moment (paper Eq. 12-16).
 - ``errata``: Printed equations of the paper, encoded as printed and compared with their derivations.
+
+``SYMPY_VERSION`` and ``DERIVE_SOURCES_SHA256``: the sympy that emitted it and the hash of the derive/ sources
+(from ``_manifest``).
 """
+
+from ._manifest import DERIVE_SOURCES_SHA256, SYMPY_VERSION
+
+__all__ = ["DERIVE_SOURCES_SHA256", "SYMPY_VERSION"]

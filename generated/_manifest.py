@@ -4,8 +4,8 @@
 """Provenance of ``generated/``: the sympy that emitted it and what it was emitted from."""
 
 SYMPY_VERSION = '1.14.0'
-DERIVE_SOURCES_SHA256 = 'f2cfd349d1c30a5a8a459be9e403fe7bb4dcd7c8a853d4f6daba02ff9182a4ac'
-FILES_SHA256 = {'__init__.py': '4499bd0924935d6653ffac151926a501bf177a3bd3668a28a79565f097a7cfe1',
+DERIVE_SOURCES_SHA256 = 'bc987954f47c4de4fe912d6e255ea8446ce6343a6f2bc919b1956fdce4f59ec7'
+FILES_SHA256 = {'__init__.py': 'e87b5b1c40c8300a8aeaa4a1292a80284290c1c413f386e4e8f8d24cee6bdc14',
  '_support.py': '9d1af0c6abd4c2cd670e435760aef51d0b053ba9fec8e70e217e82b78f662757',
  'admittance_series.py': '9394e5a9cc1145e796daa441e8ad0ffe1282a92c32b2427bcd74772cdb7234db',
  'beam_element.py': '56743bd3566315d42ed4854f945d283806d8791088702a37b8dea2a8f36ad0e7',

@@ -52,10 +52,10 @@ def test_no_module_imports_an_underscore_name_from_another_trilayer_module(folde
             if target is None:
                 continue
             for name in names:
-                # an underscore *module* named by the architecture (generated/_manifest.py) is a
-                # file, not a private name of another module; dunders (__version__) are public
+                # dunders (__version__) are public; an underscore module is private too
+                # (generated/ re-exports its manifest's public names)
                 private = name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
-                if private and not (target / f"{name}.py").is_file():
+                if private:
                     bad.append(f"{path.relative_to(ROOT)}:{line}: from {'.' * level}{module} import {name}")
     assert not bad, "private names imported across modules:\n" + "\n".join(bad)
 

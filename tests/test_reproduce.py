@@ -156,7 +156,7 @@ def test_report_states_the_parameters_and_provenance(run):
     rows = {r["name"]: r for r in _read_csv(run["out"] / "tables" / "parameters.csv")}
     p = params.paper()
     assert float(rows["alpha"]["value"]) == p.alpha and float(rows["rho_a"]["value"]) == p.rho_a
-    from trilayer.generated import _manifest
+    from trilayer.generated import _manifest  # the file itself, not the package's re-export
 
     assert _manifest.DERIVE_SOURCES_SHA256 in page and f"sympy {_manifest.SYMPY_VERSION}" in page
 

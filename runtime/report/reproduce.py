@@ -40,7 +40,7 @@ from typing import Any
 import numpy
 import threadpoolctl
 
-from trilayer.generated import _manifest
+from trilayer.generated import DERIVE_SOURCES_SHA256, SYMPY_VERSION
 from trilayer.runtime.model import identification, params
 from trilayer.runtime.model.params import Parameters
 from trilayer.runtime import atomic, progress as _progress
@@ -380,8 +380,8 @@ def _provenance_section(report: Report, p: Parameters, params_source: str,
         + ", ".join(f"{pool.get('internal_api')} {pool.get('version')} with {pool.get('num_threads')} "
                     f"thread(s)" for pool in threadpoolctl.threadpool_info()
                     if pool.get("user_api") == "blas") + "). The closed forms in "
-        f"trilayer.generated were emitted by sympy {_manifest.SYMPY_VERSION} from the derive/ "
-        f"sources with SHA-256 {_manifest.DERIVE_SOURCES_SHA256}; the runtime never imports sympy. "
+        f"trilayer.generated were emitted by sympy {SYMPY_VERSION} from the derive/ "
+        f"sources with SHA-256 {DERIVE_SOURCES_SHA256}; the runtime never imports sympy. "
         f"Parameters: {params_source or 'given by the caller'}; "
         f"sampling: {FULL_N_RANDOM} random family members and the vertices. Computed in "
         f"{seconds:.1f} s" + ("" if not cpu else " (CPU seconds per stage: " + "; ".join(
