@@ -478,9 +478,10 @@ def test_stiff_actuator_loop_is_stable_by_poles_as_by_nyquist_and_exact_eigenval
     assert exact.real.max() < -4.0 and poles.real.max() < -4.0
     # every double-precision pole within the first-order perturbation bound of an exact one:
     # kappa_i eps ||A||_2 (kappa_i = 1 / |y_i^H x_i| for unit left/right eigenvectors of the
-    # balanced matrix, the one LAPACK's eig works on). The slow poles are ill-conditioned
-    # (kappa ~ 1e10: about -5.9 1/s was computed as -5.5 on one machine and within 5 % on
-    # another), so a fixed relative tolerance would state one CPU's rounding, not the method
+    # balanced matrix, the one LAPACK's eig works on), not a fixed tolerance, which would state
+    # one CPU's rounding. With G in the cascade form the slow poles had kappa ~ 1e10 (about
+    # -5.9 1/s computed as -5.5 on one machine, within 5 % on another); closed_loop_family's
+    # parallel form has kappa ~ 1e6 there (bound 1.3e-3, measured error 3e-5)
     ab, _ = scipy.linalg.matrix_balance(a)
     w, vl, vr = scipy.linalg.eig(ab, left=True, right=True)
     kappa = 1.0 / np.abs(np.sum(vl.conj() * vr, axis=0))

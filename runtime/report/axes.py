@@ -146,12 +146,13 @@ class MajorTicks(Artist):
     matplotlib builds a ``Tick`` for every major location (two tick lines, a grid line and two
     labels, about 1 ms to build and copy the style into), and looks the tick labels up again
     for the axis label's position: the axes' ticks were the largest part of the report
-    figures' drawing time (a third, about 380 ticks in the 20 figures). This artist takes the style of the axis's first ``Tick`` (which holds what ``grid``
-    and ``tick_params`` set), switches the axis's own major ticks off, and at each draw puts
+    figures' drawing time (a third, about 380 ticks in the 20 figures). This artist takes the
+    style of the axis's first ``Tick`` (which holds what ``grid`` and ``tick_params`` set),
+    switches the axis's own major ticks off, and at each draw puts
     the axis locator's locations as one :class:`~matplotlib.lines.Line2D` of grid lines
     (NaN-separated), one ``Line2D`` of tick-mark markers per side (the markers matplotlib's
-    ticks use) and one :class:`~matplotlib.text.Text` drawn once per label; then it places the axis label and
-    the offset text (e.g. ``1e-7``) beyond the labels as matplotlib does (``labelpad``, the
+    ticks use) and one :class:`~matplotlib.text.Text` drawn once per label; then it places the
+    axis label and the offset text (e.g. ``1e-7``) beyond the labels as matplotlib does (``labelpad``, the
     offset text's 3-point pad). Same pixels (the report's 20 figures render identically),
     a fraction of the cost.
 
