@@ -101,6 +101,66 @@ def test_automatic_design_meets_every_spec_with_another_optimiser_budget(prob):
     assert not failed, failed
 
 
+def _seed_scaled_by(factors):
+    """The automatic design's seed structure with every pole and zero frequency, damping and gain
+    multiplied by the next of ``factors`` (a stand-in for another machine's rounding)."""
+    import dataclasses
+
+    from trilayer.runtime.paper import designs
+    from trilayer.runtime.qft import Controller
+
+    original = designs._seed_structure
+
+    def perturbed(prob):
+        it = iter(factors)
+        return Controller(tuple(
+            type(e)(**{f.name: getattr(e, f.name) * next(it) if isinstance(getattr(e, f.name), float)
+                       else getattr(e, f.name) for f in dataclasses.fields(e)})
+            for e in original(prob).elements))
+
+    return perturbed
+
+
+def test_automatic_design_meets_every_spec_from_a_seed_changed_by_1e_12(prob, monkeypatch):
+    """The verdict does not hinge on the last bits of the seed. On an AMD EPYC 3 of 39 seeds
+    changed by relative 1e-12 or 1e-9 (as another machine's rounding changes the path) ended on
+    a loop (cost of feedback 1.4e9) that passes every frequency check, yet whose steps settle
+    in 0.43 s (limit 0.4) with any prefilter: its first-mode ripple decays too slowly. This is
+    one of them; the design now shapes the loop again with other perturbations when no
+    prefilter meets the step specs. Judged on the dense sampling, as the default design is."""
+    from trilayer.runtime.paper import designs
+
+    factors = 1.0 + 1e-12 * np.random.default_rng(10).standard_normal(32)
+    monkeypatch.setattr(designs, "_seed_structure", _seed_scaled_by(factors))
+    d = ac.automatic_design(prob)
+    assert d.info["family_passed"] and d.info["step_specs_met_on_vertices"], d.info["loop_shaping"]
+    checks = ac.evaluate(prob, d).checks
+    failed = {k: v for k, v in checks.items() if not v["passed"]}
+    assert not failed, failed
+
+
+def test_automatic_design_shapes_again_when_no_prefilter_meets_the_step_specs(prob, monkeypatch):
+    """The retry itself, machine-independently: the first loop's prefilter is reported as
+    missing the step specs, so the loop is shaped again with the next perturbation seed, whose
+    design is returned and said so."""
+    from trilayer.runtime.paper import designs
+
+    calls = []
+
+    def first_fails(*args):
+        F, pre, band, ok = real(*args)
+        calls.append(ok)
+        return F, pre, band, ok and len(calls) > 1
+
+    real = designs._prefilter
+    monkeypatch.setattr(designs, "_prefilter", first_fails)
+    lines = []
+    d = ac.automatic_design(prob, progress=lines.append)
+    assert len(calls) == 2 and d.info["shaping_seed"] == designs.SHAPING_SEEDS[1]
+    assert d.info["step_specs_met_on_vertices"] == calls[1]
+    assert any("shaping again with the perturbations of seed 1" in line for line in lines), lines
+
+
 def test_paper_design_robust_stability_matches_python_control(prob, evals):
     """The paper design's |T| peak on a vertex member, brute force with python-control."""
     ev = evals["paper"]

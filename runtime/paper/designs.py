@@ -20,7 +20,7 @@ from trilayer.runtime.qft import (ComplexPole, ComplexZero, Controller, Gain, In
                                   RealZero, closed_loop_family, closed_loop_response, design_prefilter, prefilter_band,
                                   simulate_family)
 
-__all__ = ['Design', 'paper_design', 'design_bounds', 'automatic_design', 'DESIGN_OMEGA', 'NOTCH_ZETA', 'NOTCH_POLE_ZETA', 'PREFILTER_TOPS', 'ROLL_OFF', 'prefilter_for']
+__all__ = ['Design', 'paper_design', 'design_bounds', 'automatic_design', 'DESIGN_OMEGA', 'NOTCH_ZETA', 'NOTCH_POLE_ZETA', 'PREFILTER_TOPS', 'ROLL_OFF', 'SHAPING_SEEDS', 'prefilter_for']
 
 # --------------------------------------------------------------------------------------------
 # designs
@@ -126,7 +126,9 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     the controller gain and bandwidth beyond the last bound) from the seed structure of
     :func:`_seed_structure`; then the prefilter
     (:func:`~trilayer.runtime.qft.prefilter.design_prefilter`) against ``B_L``, ``B_U`` on the
-    dense family. Deterministic.
+    dense family. If the loop fails its dense check or no prefilter candidate meets the step
+    specs on the vertex members, the loop is shaped again from the same seed structure with the
+    refinement perturbations of the next seed in :data:`SHAPING_SEEDS`. Deterministic.
 
     Parameters
     ----------
@@ -190,22 +192,35 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     # QFT practice: bounds hold at the design frequencies only, so check the dense family and
     # add the frequencies where a member fails (the lightly damped first mode makes peaks
     # narrower than any fixed grid), then re-shape from the last controller
-    rounds = qft.iterate_loop_shaping(lambda omega: design_bounds(prob, omega), prob.nominal.member(0),
-                                      check_family, prob.frequency_specs, w, ctrl, initial_bounds=bset,
-                                      max_rounds=max_rounds, fixed=fixed, use_lp=use_lp, n_starts=n_starts,
-                                      later_starts=later_starts, margin_db=margin_db, maxiter=maxiter,
-                                      progress=lambda line: say(f"{line} ({time.perf_counter() - t0:.1f} s)"))
+    # The frequency-domain models are sufficient, not necessary, for the step specs, and a loop can
+    # pass every frequency check yet leave a slow tail no prefilter removes. Such a loop is one
+    # local optimum among several (a 1e-12 change of the seed reaches it in about 1 run of 13),
+    # so the loop is shaped again from the same structure with other refinement perturbations.
+    for attempt, seed in enumerate(SHAPING_SEEDS):
+        last = attempt == len(SHAPING_SEEDS) - 1
+        rounds = qft.iterate_loop_shaping(lambda omega: design_bounds(prob, omega), prob.nominal.member(0),
+                                          check_family, prob.frequency_specs, w, ctrl, initial_bounds=bset,
+                                          max_rounds=max_rounds, fixed=fixed, use_lp=use_lp, n_starts=n_starts,
+                                          later_starts=later_starts, margin_db=margin_db, maxiter=maxiter,
+                                          seed=seed,
+                                          progress=lambda line: say(f"{line} ({time.perf_counter() - t0:.1f} s)"))
+        G = rounds.loop.controller
+        if rounds.passed or last:  # (an unstable member has no finite step to judge)
+            F, pre, pre_band, step_ok = _prefilter(prob, G, check_family)
+            say(f"prefilter over {pre_band[0]:.3g}..{pre_band[1]:.3g} rad/s: {pre.message}; step specs "
+                f"{'met' if step_ok else 'not met'} on the vertices ({time.perf_counter() - t0:.1f} s)")
+            if (rounds.passed and step_ok) or last:
+                break
+        say(f"this loop fails {'the step specs' if rounds.passed else 'its dense check'}: shaping "
+            f"again with the perturbations of seed {SHAPING_SEEDS[attempt + 1]}")
     res, w, bset, worst, round_ = rounds.loop, rounds.omega, rounds.bounds, rounds.worst, rounds.rounds - 1
-    G = res.controller
-    F, pre, pre_band = _prefilter(prob, G, check_family)
-    say(f"prefilter over {pre_band[0]:.3g}..{pre_band[1]:.3g} rad/s: {pre.message} "
-        f"({time.perf_counter() - t0:.1f} s)")
     info = {"design_time_s": time.perf_counter() - t0, "loop_shaping": res.message,
             "loop_feasible": res.feasible, "bounds_feasible": bset.feasible,
             "infeasible_bounds": tuple(bset.infeasible), "prefilter": pre.message,
             "design_omega": w, "loop_rounds": round_ + 1,
             "design_check_frequency": worst, "prefilter_feasible": pre.feasible, "prefilter_band_rad_s": pre_band, "cost_of_feedback": res.cost,
-            "history": res.history, "family_passed": rounds.passed,
+            "history": res.history, "family_passed": rounds.passed, "shaping_seed": seed,
+            "step_specs_met_on_vertices": step_ok,
             "family_stable": None if rounds.stability is None else bool(rounds.stability.family_stable)}
     if not rounds.passed:  # say so now: the evaluation's simulations of unstable members diverge
         say(f"the automatic design fails its dense check after {round_ + 1} rounds: "
@@ -253,8 +268,9 @@ def _prefilter(prob: ControlProblem, G: Controller, members: _plant.PlantFamily)
 
     Returns
     -------
-    (Controller, PrefilterResult, (float, float))
-        ``F``, the ``design_prefilter`` result of ``F_1`` and the band it was shaped on.
+    (Controller, PrefilterResult, (float, float), bool)
+        ``F``, the ``design_prefilter`` result of ``F_1``, the band it was shaped on, and
+        whether ``F`` meets the step specs (within 95 %) on the vertices.
     """
     notch = _notch(G)
     zeros = [e.omega_n for e in notch.elements if isinstance(e, ComplexZero)]
@@ -289,7 +305,7 @@ def _prefilter(prob: ControlProblem, G: Controller, members: _plant.PlantFamily)
                   and m.settling_time.max() <= 0.95 * spec.settling_time)
             key = (not ok, float(np.abs(res.control).max()) if ok else float(m.settling_time.max()))
             if best_key is None or key < best_key:
-                best, best_key = (F, pre, (float(w[0]), float(w[-1]))), key
+                best, best_key = (F, pre, (float(w[0]), float(w[-1])), bool(ok)), key
     if best is None:
         raise ValueError("no prefilter candidate gives a finite step response (unstable loop?)")
     return best
@@ -310,9 +326,12 @@ def prefilter_for(prob: ControlProblem, G: Controller, members: _plant.PlantFami
     (Controller, PrefilterResult, (float, float))
         ``F``, the prefilter design result and the band it was shaped on.
     """
-    return _prefilter(prob, G, members)
+    return _prefilter(prob, G, members)[:3]
 
 
+#: Seeds of the loop shaping's refinement perturbations, tried in turn until the loop passes its
+#: dense check and a prefilter meets the step specs (see :func:`automatic_design`).
+SHAPING_SEEDS = (0, 1, 2)
 #: Tops of the prefilter's shaping band, as fractions of the notch frequency.
 PREFILTER_TOPS = (0.33, 0.5)
 #: Candidate corner frequencies (rad/s) of the prefilter's double roll-off pole (0: none).

@@ -88,6 +88,7 @@ def iterate_loop_shaping(
     later_starts: int = 2,
     margin_db: float = 0.05,
     maxiter: int = 3000,
+    seed: int = 0,
     max_new: int = 12,
     plant_unstable_poles: int = 0,
     plant_origin_poles: int = 0,
@@ -135,6 +136,9 @@ def iterate_loop_shaping(
         Margin (dB) the loop shaping keeps inside every bound.
     maxiter : int
         Evaluation budget of each refinement start (``shape_loop``'s ``maxiter``).
+    seed : int
+        Seed of the refinement starts' perturbations (``shape_loop``'s ``seed``): another seed
+        gives other local optima from the same structure.
     max_new : int
         Most failing frequencies added per round.
     plant_unstable_poles, plant_origin_poles : int
@@ -169,7 +173,7 @@ def iterate_loop_shaping(
     for round_ in range(max_rounds):
         res = shape_loop(_combined(bset), nominal, ctrl, fixed=fixed, use_lp=use_lp and round_ == 0,
                          n_starts=n_starts if round_ == 0 else later_starts, margin_db=margin_db, maxiter=maxiter,
-                         specs=tuple(s for s in specs if getattr(s, "kind", "tracking") != "tracking"),
+                         seed=seed, specs=tuple(s for s in specs if getattr(s, "kind", "tracking") != "tracking"),
                          plant_unstable_poles=plant_unstable_poles, plant_origin_poles=plant_origin_poles)
         ctrl = res.controller
         checks = check_frequency_specs(family, ctrl, specs)
