@@ -122,12 +122,13 @@ def _seed_scaled_by(factors):
 
 
 def test_automatic_design_meets_every_spec_from_a_seed_changed_by_1e_12(prob, monkeypatch):
-    """The verdict does not hinge on the last bits of the seed. On an AMD EPYC 3 of 39 seeds
+    """The verdict does not hinge on the last bits of the seed. On an AMD EPYC, 8 of 70 seeds
     changed by relative 1e-12 or 1e-9 (as another machine's rounding changes the path) ended on
-    a loop (cost of feedback 1.4e9) that passes every frequency check, yet whose steps settle
-    in 0.43 s (limit 0.4) with any prefilter: its first-mode ripple decays too slowly. This is
-    one of them; the design now shapes the loop again with other perturbations when no
-    prefilter meets the step specs. Judged on the dense sampling, as the default design is."""
+    a loop that fails. This one, like three others, on a loop (cost of feedback 1.4e9) that
+    passes every frequency check, yet whose steps settle in 0.43 s (limit 0.4) with any
+    prefilter; another on a degenerate, unstable loop. The design now shapes the loop again
+    from a restart near the seed when the loop fails its checks. Judged on the dense sampling,
+    as the default design is."""
     from trilayer.runtime.paper import designs
 
     factors = 1.0 + 1e-12 * np.random.default_rng(10).standard_normal(32)
@@ -158,7 +159,7 @@ def test_automatic_design_shapes_again_when_no_prefilter_meets_the_step_specs(pr
     d = ac.automatic_design(prob, progress=lines.append)
     assert len(calls) == 2 and d.info["shaping_seed"] == designs.SHAPING_SEEDS[1]
     assert d.info["step_specs_met_on_vertices"] == calls[1]
-    assert any("shaping again with the perturbations of seed 1" in line for line in lines), lines
+    assert any("shaping again from a restart near the seed (seed 1)" in line for line in lines), lines
 
 
 def test_paper_design_robust_stability_matches_python_control(prob, evals):

@@ -127,8 +127,9 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     :func:`_seed_structure`; then the prefilter
     (:func:`~trilayer.runtime.qft.prefilter.design_prefilter`) against ``B_L``, ``B_U`` on the
     dense family. If the loop fails its dense check or no prefilter candidate meets the step
-    specs on the vertex members, the loop is shaped again from the same seed structure with the
-    refinement perturbations of the next seed in :data:`SHAPING_SEEDS`. Deterministic.
+    specs on the vertex members, the loop is shaped again from a restart next to the seed
+    structure (:func:`_restart`), with the refinement perturbations of the next seed in
+    :data:`SHAPING_SEEDS`. Deterministic.
 
     Parameters
     ----------
@@ -192,14 +193,16 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     # QFT practice: bounds hold at the design frequencies only, so check the dense family and
     # add the frequencies where a member fails (the lightly damped first mode makes peaks
     # narrower than any fixed grid), then re-shape from the last controller
-    # The frequency-domain models are sufficient, not necessary, for the step specs, and a loop can
-    # pass every frequency check yet leave a slow tail no prefilter removes. Such a loop is one
-    # local optimum among several (a 1e-12 change of the seed reaches it in about 1 run of 13),
-    # so the loop is shaped again from the same structure with other refinement perturbations.
+    # The optimiser's path from the seed is chaotic: a 1e-12 change of the seed (as another
+    # machine's rounding) ends, in about 1 run of 12, on a loop that passes every frequency check
+    # but leaves a slow tail no prefilter removes (the frequency models are sufficient, not
+    # necessary, for the step specs), or on a degenerate loop. So a failed loop is shaped again
+    # from a restart near the seed, with other refinement perturbations.
     for attempt, seed in enumerate(SHAPING_SEEDS):
         last = attempt == len(SHAPING_SEEDS) - 1
+        start = ctrl if attempt == 0 else _restart(ctrl, seed)
         rounds = qft.iterate_loop_shaping(lambda omega: design_bounds(prob, omega), prob.nominal.member(0),
-                                          check_family, prob.frequency_specs, w, ctrl, initial_bounds=bset,
+                                          check_family, prob.frequency_specs, w, start, initial_bounds=bset,
                                           max_rounds=max_rounds, fixed=fixed, use_lp=use_lp, n_starts=n_starts,
                                           later_starts=later_starts, margin_db=margin_db, maxiter=maxiter,
                                           seed=seed,
@@ -212,7 +215,7 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
             if (rounds.passed and step_ok) or last:
                 break
         say(f"this loop fails {'the step specs' if rounds.passed else 'its dense check'}: shaping "
-            f"again with the perturbations of seed {SHAPING_SEEDS[attempt + 1]}")
+            f"again from a restart near the seed (seed {SHAPING_SEEDS[attempt + 1]})")
     res, w, bset, worst, round_ = rounds.loop, rounds.omega, rounds.bounds, rounds.worst, rounds.rounds - 1
     info = {"design_time_s": time.perf_counter() - t0, "loop_shaping": res.message,
             "loop_feasible": res.feasible, "bounds_feasible": bset.feasible,
@@ -228,6 +231,15 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
             + ("" if rounds.stability is None or rounds.stability.family_stable
                else f"; {rounds.stability.not_applicable}"))
     return Design("automatic", G, F, info)
+
+
+def _restart(ctrl: Controller, seed: int) -> Controller:
+    """``ctrl`` with each free parameter (log gain, log corner frequencies, logit dampings) moved
+    by :data:`RESTART_SCALE` times a standard normal draw of ``numpy.random.default_rng(seed)``:
+    a start next to the seed, from which the optimiser takes another path."""
+    rng = np.random.default_rng(seed)
+    return Controller(tuple(e.from_params(e.to_params() + RESTART_SCALE * rng.standard_normal(e.to_params().size))
+                            for e in ctrl.elements))
 
 
 #: A controller complex zero pair with less damping than this gets a matching prefilter notch.
@@ -329,9 +341,13 @@ def prefilter_for(prob: ControlProblem, G: Controller, members: _plant.PlantFami
     return _prefilter(prob, G, members)[:3]
 
 
-#: Seeds of the loop shaping's refinement perturbations, tried in turn until the loop passes its
-#: dense check and a prefilter meets the step specs (see :func:`automatic_design`).
-SHAPING_SEEDS = (0, 1, 2)
+#: Seeds of the loop shaping's restarts, tried in turn until the loop passes its dense check and
+#: a prefilter meets the step specs (see :func:`automatic_design`). Measured on 70 seeds changed
+#: by relative 1e-12 or 1e-9: 62 pass with the first, 5 need the second and 3 the third; all 70
+#: then meet every spec on the dense sampling. Later seeds cost nothing unless they are needed.
+SHAPING_SEEDS = (0, 1, 2, 3, 4)
+#: Size of a restart's move (:func:`_restart`), in the refinement's log coordinates.
+RESTART_SCALE = 1e-6
 #: Tops of the prefilter's shaping band, as fractions of the notch frequency.
 PREFILTER_TOPS = (0.33, 0.5)
 #: Candidate corner frequencies (rad/s) of the prefilter's double roll-off pole (0: none).
