@@ -124,11 +124,11 @@ def _seed_scaled_by(factors):
 def test_automatic_design_meets_every_spec_from_a_seed_changed_by_1e_12(prob, monkeypatch):
     """The verdict does not hinge on the last bits of the seed. On an AMD EPYC, 8 of 70 seeds
     changed by relative 1e-12 or 1e-9 (as another machine's rounding changes the path) ended on
-    a loop that fails. This one, like three others, on a loop (cost of feedback 1.4e9) that
+    a loop that fails. This one, like four others, on a loop (cost of feedback 1.4e9) that
     passes every frequency check, yet whose steps settle in 0.43 s (limit 0.4) with any
-    prefilter; another on a degenerate, unstable loop. The design now shapes the loop again
-    from a restart near the seed when the loop fails its checks. Judged on the dense sampling,
-    as the default design is."""
+    prefilter; two on a degenerate, unstable loop; one outside its bounds. The design now
+    shapes the loop again from a restart near the seed when the loop fails its checks. Judged
+    on the dense sampling, as the default design is."""
     from trilayer.runtime.paper import designs
 
     factors = 1.0 + 1e-12 * np.random.default_rng(10).standard_normal(32)
