@@ -140,6 +140,20 @@ def test_automatic_design_meets_every_spec_from_a_seed_changed_by_1e_12(prob, mo
     assert not failed, failed
 
 
+def test_restart_near_moves_every_free_parameter_a_little_and_is_deterministic():
+    """A restart keeps the structure and moves each free parameter by about RESTART_SCALE in the
+    refinement's log coordinates; the same seed gives the same start, another seed another."""
+    from trilayer.runtime.paper import designs
+
+    G = ac.paper_design().controller
+    a, b, c = designs.restart_near(G, 1), designs.restart_near(G, 1), designs.restart_near(G, 2)
+    assert a == b and a != c
+    assert [type(e) for e in a.elements] == [type(e) for e in G.elements]
+    moved = np.concatenate([ea.to_params() - e.to_params() for ea, e in zip(a.elements, G.elements)])
+    assert moved.size and np.all(moved != 0)
+    assert np.all(np.abs(moved) < 6 * designs.RESTART_SCALE)
+
+
 def test_automatic_design_shapes_again_when_no_prefilter_meets_the_step_specs(prob, monkeypatch):
     """The retry itself, machine-independently: the first loop's prefilter is reported as
     missing the step specs, so the loop is shaped again with the next perturbation seed, whose

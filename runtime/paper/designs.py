@@ -20,7 +20,7 @@ from trilayer.runtime.qft import (ComplexPole, ComplexZero, Controller, Gain, In
                                   RealZero, closed_loop_family, closed_loop_response, design_prefilter, prefilter_band,
                                   simulate_family)
 
-__all__ = ['Design', 'paper_design', 'design_bounds', 'automatic_design', 'DESIGN_OMEGA', 'NOTCH_ZETA', 'NOTCH_POLE_ZETA', 'PREFILTER_TOPS', 'ROLL_OFF', 'SHAPING_SEEDS', 'prefilter_for']
+__all__ = ['Design', 'paper_design', 'design_bounds', 'automatic_design', 'DESIGN_OMEGA', 'NOTCH_ZETA', 'NOTCH_POLE_ZETA', 'PREFILTER_TOPS', 'ROLL_OFF', 'SHAPING_SEEDS', 'RESTART_SCALE', 'restart_near', 'prefilter_for']
 
 # --------------------------------------------------------------------------------------------
 # designs
@@ -128,7 +128,7 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     (:func:`~trilayer.runtime.qft.prefilter.design_prefilter`) against ``B_L``, ``B_U`` on the
     dense family. If the loop fails its dense check or no prefilter candidate meets the step
     specs on the vertex members, the loop is shaped again from a restart next to the seed
-    structure (:func:`_restart`), with the refinement perturbations of the next seed in
+    structure (:func:`restart_near`), with the refinement perturbations of the next seed in
     :data:`SHAPING_SEEDS`. Deterministic.
 
     Parameters
@@ -200,7 +200,7 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     # from a restart near the seed, with other refinement perturbations.
     for attempt, seed in enumerate(SHAPING_SEEDS):
         last = attempt == len(SHAPING_SEEDS) - 1
-        start = ctrl if attempt == 0 else _restart(ctrl, seed)
+        start = ctrl if attempt == 0 else restart_near(ctrl, seed)
         rounds = qft.iterate_loop_shaping(lambda omega: design_bounds(prob, omega), prob.nominal.member(0),
                                           check_family, prob.frequency_specs, w, start, initial_bounds=bset,
                                           max_rounds=max_rounds, fixed=fixed, use_lp=use_lp, n_starts=n_starts,
@@ -208,13 +208,14 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
                                           seed=seed,
                                           progress=lambda line: say(f"{line} ({time.perf_counter() - t0:.1f} s)"))
         G = rounds.loop.controller
-        if rounds.passed or last:  # (an unstable member has no finite step to judge)
+        passed = rounds.passed and rounds.loop.feasible
+        if passed or last:  # (an unstable member has no finite step to judge)
             F, pre, pre_band, step_ok = _prefilter(prob, G, check_family)
             say(f"prefilter over {pre_band[0]:.3g}..{pre_band[1]:.3g} rad/s: {pre.message}; step specs "
                 f"{'met' if step_ok else 'not met'} on the vertices ({time.perf_counter() - t0:.1f} s)")
-            if (rounds.passed and step_ok) or last:
+            if (passed and step_ok) or last:
                 break
-        say(f"this loop fails {'the step specs' if rounds.passed else 'its dense check'}: shaping "
+        say(f"this loop fails {'the step specs' if passed else 'its checks'}: shaping "
             f"again from a restart near the seed (seed {SHAPING_SEEDS[attempt + 1]})")
     res, w, bset, worst, round_ = rounds.loop, rounds.omega, rounds.bounds, rounds.worst, rounds.rounds - 1
     info = {"design_time_s": time.perf_counter() - t0, "loop_shaping": res.message,
@@ -233,10 +234,22 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     return Design("automatic", G, F, info)
 
 
-def _restart(ctrl: Controller, seed: int) -> Controller:
-    """``ctrl`` with each free parameter (log gain, log corner frequencies, logit dampings) moved
-    by :data:`RESTART_SCALE` times a standard normal draw of ``numpy.random.default_rng(seed)``:
-    a start next to the seed, from which the optimiser takes another path."""
+def restart_near(ctrl: Controller, seed: int) -> Controller:
+    """A loop-shaping start next to ``ctrl``, from which the optimiser takes another path.
+
+    Each free parameter (log gain, log corner frequencies, logit dampings) is moved by
+    :data:`RESTART_SCALE` times a standard normal draw of ``numpy.random.default_rng(seed)``.
+
+    Parameters
+    ----------
+    ctrl : Controller
+    seed : int
+
+    Returns
+    -------
+    Controller
+        Same structure as ``ctrl``.
+    """
     rng = np.random.default_rng(seed)
     return Controller(tuple(e.from_params(e.to_params() + RESTART_SCALE * rng.standard_normal(e.to_params().size))
                             for e in ctrl.elements))
@@ -346,7 +359,7 @@ def prefilter_for(prob: ControlProblem, G: Controller, members: _plant.PlantFami
 #: by relative 1e-12 or 1e-9: 62 pass with the first, 5 need the second and 3 the third; all 70
 #: then meet every spec on the dense sampling. Later seeds cost nothing unless they are needed.
 SHAPING_SEEDS = (0, 1, 2, 3, 4)
-#: Size of a restart's move (:func:`_restart`), in the refinement's log coordinates.
+#: Size of a restart's move (:func:`restart_near`), in the refinement's log coordinates.
 RESTART_SCALE = 1e-6
 #: Tops of the prefilter's shaping band, as fractions of the notch frequency.
 PREFILTER_TOPS = (0.33, 0.5)
