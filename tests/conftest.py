@@ -207,7 +207,7 @@ def saved_gallery(gallery_designs, tmp_path_factory):
     session's gallery designs (the ``qft_gallery`` notebook reads it from
     ``TRILAYER_GALLERY_JSON``)."""
     path = tmp_path_factory.mktemp("gallery") / "gallery.json"
-    path.write_text(json.dumps({name: {"controller": _zpk(d.result.controller), "feasible": bool(d.result.feasible),
+    path.write_text(json.dumps({name: {"controller": _zpk(d.result.controller), "feasible": bool(d.result.feasible and d.family_passed),
                                        "cpu_s": float(d.cpu_s)} for name, d in gallery_designs.items()}),
                     encoding="utf-8")
     return path

@@ -140,23 +140,9 @@ def test_automatic_design_meets_every_spec_from_a_seed_changed_by_1e_12(prob, mo
     assert not failed, failed
 
 
-def test_restart_near_moves_every_free_parameter_a_little_and_is_deterministic():
-    """A restart keeps the structure and moves each free parameter by about RESTART_SCALE in the
-    refinement's log coordinates; the same seed gives the same start, another seed another."""
-    from trilayer.runtime.paper import designs
-
-    G = ac.paper_design().controller
-    a, b, c = designs.restart_near(G, 1), designs.restart_near(G, 1), designs.restart_near(G, 2)
-    assert a == b and a != c
-    assert [type(e) for e in a.elements] == [type(e) for e in G.elements]
-    moved = np.concatenate([ea.to_params() - e.to_params() for ea, e in zip(a.elements, G.elements)])
-    assert moved.size and np.all(moved != 0)
-    assert np.all(np.abs(moved) < 6 * designs.RESTART_SCALE)
-
-
 def test_automatic_design_shapes_again_when_no_prefilter_meets_the_step_specs(prob, monkeypatch):
-    """The retry itself, machine-independently: the first loop's prefilter is reported as
-    missing the step specs, so the loop is shaped again with the next perturbation seed, whose
+    """The restart itself, machine-independently: the first loop's prefilter is reported as
+    missing the step specs, so the loop is shaped again from a restart near the seed, whose
     design is returned and said so."""
     from trilayer.runtime.paper import designs
 
@@ -171,9 +157,9 @@ def test_automatic_design_shapes_again_when_no_prefilter_meets_the_step_specs(pr
     monkeypatch.setattr(designs, "_prefilter", first_fails)
     lines = []
     d = ac.automatic_design(prob, progress=lines.append)
-    assert len(calls) == 2 and d.info["shaping_seed"] == designs.SHAPING_SEEDS[1]
+    assert len(calls) == 2 and d.info["restarts"] == 1 and designs.RESTARTS >= 1
     assert d.info["step_specs_met_on_vertices"] == calls[1]
-    assert any("shaping again from a restart near the seed (seed 1)" in line for line in lines), lines
+    assert any("not accepted: restart 1 of" in line for line in lines), lines
 
 
 def test_paper_design_robust_stability_matches_python_control(prob, evals):

@@ -148,31 +148,29 @@ def test_step_checks_in_member_chunks_equal_one_batch(p, monkeypatch):
 
 
 def test_design_restarts_near_the_warm_start_when_the_loop_fails(p, monkeypatch):
-    """The dense check has no stability verdict for a distributed family, so a loop the shaper
-    calls infeasible (warm-started from another outcome of the Eq. (11) design, one ended
-    unstable for all 1012 check members) is shaped again from a restart near the warm start, with
-    the next perturbation seed. The shaping and the prefilter are stood in for here: the first
-    loop is reported infeasible, the second feasible."""
+    """The dense check has no stability verdict for a distributed family, so the loop shaping
+    restarts (qft.iterate_loop_shaping's ``restarts``, tested there) when the shaper calls a
+    loop infeasible: warm-started from six outcomes of the Eq. (11) design, one ended unstable
+    for all 1012 check members. Here the shaping and the prefilter are stood in for: the design
+    asks for the Eq. (11) design's restarts and reports how many were needed."""
+    from dataclasses import replace
     from types import SimpleNamespace
 
     from trilayer.runtime.paper import designs
     from trilayer.runtime.qft.iteration import ShapingRounds
 
-    calls = []
+    asked = []
 
     def shaping(bounds_at, nominal, family, specs, omega, structure, **kw):
-        calls.append((structure, kw["seed"]))
-        loop = SimpleNamespace(controller=structure, feasible=len(calls) > 1, message=f"call {len(calls)}")
-        return ShapingRounds(loop, omega, SimpleNamespace(feasible=True, infeasible=()), (), 1, None)
+        asked.append(kw["restarts"])
+        loop = SimpleNamespace(controller=structure, feasible=True, message="stand-in")
+        return replace(ShapingRounds(loop, omega, SimpleNamespace(feasible=True, infeasible=()), (), 1, None),
+                       restarts=2)
 
     monkeypatch.setattr(dd.qft, "iterate_loop_shaping", shaping)
     monkeypatch.setattr(dd, "_prefilter", lambda prob, G, members: (
         qft.Controller(()), SimpleNamespace(message="stand-in", feasible=True)))
     prob = dd.dps_problem(p, n_random=20, box={"D": 0.1, "R": 0.1, "E_pvdf": 0.1})
-    lines = []
-    d = dd.design(prob, ac.paper_design().controller, progress=lines.append)
-    assert [s for _, s in calls] == list(designs.SHAPING_SEEDS[:2])
-    first, second = calls[0][0], calls[1][0]
-    assert second == designs.restart_near(first, designs.SHAPING_SEEDS[1]) and second != first
-    assert d.info["shaping_seed"] == designs.SHAPING_SEEDS[1] and d.info["loop_shaping"] == "call 2"
-    assert any("restart near the warm start (seed 1)" in line for line in lines), lines
+    d = dd.design(prob, ac.paper_design().controller)
+    assert asked == [designs.RESTARTS] and designs.RESTARTS >= 1
+    assert d.info["restarts"] == 2

@@ -34,7 +34,7 @@ def test_gallery_problem_is_solved_with_default_settings_and_verified_densely(de
     check = gallery.gallery_verify(d.problem, res.controller)
     # the verdict is a guarantee: feasible designs pass the brute force; here every problem of
     # the gallery is feasible with the defaults
-    assert res.feasible, res.message
+    assert res.feasible and d.family_passed, res.message
     assert check.passed, (check.worst, check.unstable_members)
     assert check.n_members >= 2000 and check.n_omega >= 4000
     assert check.method == ("nyquist" if d.problem.delay else "poles")

@@ -20,7 +20,7 @@ from trilayer.runtime.qft import (ComplexPole, ComplexZero, Controller, Gain, In
                                   RealZero, closed_loop_family, closed_loop_response, design_prefilter, prefilter_band,
                                   simulate_family)
 
-__all__ = ['Design', 'paper_design', 'design_bounds', 'automatic_design', 'DESIGN_OMEGA', 'NOTCH_ZETA', 'NOTCH_POLE_ZETA', 'PREFILTER_TOPS', 'ROLL_OFF', 'SHAPING_SEEDS', 'RESTART_SCALE', 'restart_near', 'prefilter_for']
+__all__ = ['Design', 'paper_design', 'design_bounds', 'automatic_design', 'DESIGN_OMEGA', 'NOTCH_ZETA', 'NOTCH_POLE_ZETA', 'PREFILTER_TOPS', 'ROLL_OFF', 'RESTARTS', 'prefilter_for']
 
 # --------------------------------------------------------------------------------------------
 # designs
@@ -128,8 +128,8 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     (:func:`~trilayer.runtime.qft.prefilter.design_prefilter`) against ``B_L``, ``B_U`` on the
     dense family. If the loop fails its dense check or no prefilter candidate meets the step
     specs on the vertex members, the loop is shaped again from a restart next to the seed
-    structure (:func:`restart_near`), with the refinement perturbations of the next seed in
-    :data:`SHAPING_SEEDS`. Deterministic.
+    structure (:func:`~trilayer.runtime.qft.iteration.restart_near`), at most :data:`RESTARTS`
+    times. Deterministic.
 
     Parameters
     ----------
@@ -194,36 +194,36 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
     # add the frequencies where a member fails (the lightly damped first mode makes peaks
     # narrower than any fixed grid), then re-shape from the last controller
     # The optimiser's path from the seed is chaotic: a 1e-12 change of the seed (as another
-    # machine's rounding) ends, in about 1 run of 12, on a loop that passes every frequency check
+    # machine's rounding) ends, in about 1 run of 9, on a loop that passes every frequency check
     # but leaves a slow tail no prefilter removes (the frequency models are sufficient, not
-    # necessary, for the step specs), or on a degenerate loop. So a failed loop is shaped again
-    # from a restart near the seed, with other refinement perturbations.
-    for attempt, seed in enumerate(SHAPING_SEEDS):
-        last = attempt == len(SHAPING_SEEDS) - 1
-        start = ctrl if attempt == 0 else restart_near(ctrl, seed)
-        rounds = qft.iterate_loop_shaping(lambda omega: design_bounds(prob, omega), prob.nominal.member(0),
-                                          check_family, prob.frequency_specs, w, start, initial_bounds=bset,
-                                          max_rounds=max_rounds, fixed=fixed, use_lp=use_lp, n_starts=n_starts,
-                                          later_starts=later_starts, margin_db=margin_db, maxiter=maxiter,
-                                          seed=seed,
-                                          progress=lambda line: say(f"{line} ({time.perf_counter() - t0:.1f} s)"))
-        G = rounds.loop.controller
-        passed = rounds.passed and rounds.loop.feasible
-        if passed or last:  # (an unstable member has no finite step to judge)
-            F, pre, pre_band, step_ok = _prefilter(prob, G, check_family)
-            say(f"prefilter over {pre_band[0]:.3g}..{pre_band[1]:.3g} rad/s: {pre.message}; step specs "
-                f"{'met' if step_ok else 'not met'} on the vertices ({time.perf_counter() - t0:.1f} s)")
-            if (passed and step_ok) or last:
-                break
-        say(f"this loop fails {'the step specs' if passed else 'its checks'}: shaping "
-            f"again from a restart near the seed (seed {SHAPING_SEEDS[attempt + 1]})")
+    # necessary, for the step specs), or on a degenerate loop. Such a loop is shaped again from a
+    # restart near the seed; a loop that passes its checks must also get a prefilter that meets
+    # the step specs on the vertices.
+    prefilters: dict[Controller, tuple] = {}
+
+    def step_specs_met(G: Controller) -> bool:
+        prefilters[G] = _prefilter(prob, G, check_family)
+        if not prefilters[G][3]:
+            say("no prefilter candidate meets the step specs on the vertices with this loop")
+        return prefilters[G][3]
+
+    rounds = qft.iterate_loop_shaping(lambda omega: design_bounds(prob, omega), prob.nominal.member(0),
+                                      check_family, prob.frequency_specs, w, ctrl, initial_bounds=bset,
+                                      max_rounds=max_rounds, fixed=fixed, use_lp=use_lp, n_starts=n_starts,
+                                      later_starts=later_starts, margin_db=margin_db, maxiter=maxiter,
+                                      restarts=RESTARTS, accept=step_specs_met,
+                                      progress=lambda line: say(f"{line} ({time.perf_counter() - t0:.1f} s)"))
+    G = rounds.loop.controller
+    F, pre, pre_band, step_ok = prefilters[G] if G in prefilters else _prefilter(prob, G, check_family)
+    say(f"prefilter over {pre_band[0]:.3g}..{pre_band[1]:.3g} rad/s: {pre.message}; step specs "
+        f"{'met' if step_ok else 'not met'} on the vertices ({time.perf_counter() - t0:.1f} s)")
     res, w, bset, worst, round_ = rounds.loop, rounds.omega, rounds.bounds, rounds.worst, rounds.rounds - 1
     info = {"design_time_s": time.perf_counter() - t0, "loop_shaping": res.message,
             "loop_feasible": res.feasible, "bounds_feasible": bset.feasible,
             "infeasible_bounds": tuple(bset.infeasible), "prefilter": pre.message,
             "design_omega": w, "loop_rounds": round_ + 1,
             "design_check_frequency": worst, "prefilter_feasible": pre.feasible, "prefilter_band_rad_s": pre_band, "cost_of_feedback": res.cost,
-            "history": res.history, "family_passed": rounds.passed, "shaping_seed": seed,
+            "history": res.history, "family_passed": rounds.passed, "restarts": rounds.restarts,
             "step_specs_met_on_vertices": step_ok,
             "family_stable": None if rounds.stability is None else bool(rounds.stability.family_stable)}
     if not rounds.passed:  # say so now: the evaluation's simulations of unstable members diverge
@@ -232,27 +232,6 @@ def automatic_design(prob: ControlProblem, *, progress: Callable[[str], None] | 
             + ("" if rounds.stability is None or rounds.stability.family_stable
                else f"; {rounds.stability.not_applicable}"))
     return Design("automatic", G, F, info)
-
-
-def restart_near(ctrl: Controller, seed: int) -> Controller:
-    """A loop-shaping start next to ``ctrl``, from which the optimiser takes another path.
-
-    Each free parameter (log gain, log corner frequencies, logit dampings) is moved by
-    :data:`RESTART_SCALE` times a standard normal draw of ``numpy.random.default_rng(seed)``.
-
-    Parameters
-    ----------
-    ctrl : Controller
-    seed : int
-
-    Returns
-    -------
-    Controller
-        Same structure as ``ctrl``.
-    """
-    rng = np.random.default_rng(seed)
-    return Controller(tuple(e.from_params(e.to_params() + RESTART_SCALE * rng.standard_normal(e.to_params().size))
-                            for e in ctrl.elements))
 
 
 #: A controller complex zero pair with less damping than this gets a matching prefilter notch.
@@ -354,13 +333,12 @@ def prefilter_for(prob: ControlProblem, G: Controller, members: _plant.PlantFami
     return _prefilter(prob, G, members)[:3]
 
 
-#: Seeds of the loop shaping's restarts, tried in turn until the loop passes its dense check and
-#: a prefilter meets the step specs (see :func:`automatic_design`). Measured on 70 seeds changed
-#: by relative 1e-12 or 1e-9: 62 pass with the first, 5 need the second and 3 the third; all 70
-#: then meet every spec on the dense sampling. Later seeds cost nothing unless they are needed.
-SHAPING_SEEDS = (0, 1, 2, 3, 4)
-#: Size of a restart's move (:func:`restart_near`), in the refinement's log coordinates.
-RESTART_SCALE = 1e-6
+#: Most restarts of the loop shaping (:func:`~trilayer.runtime.qft.iteration.iterate_loop_shaping`'s
+#: ``restarts``) while the loop fails its checks or no prefilter meets the step specs (see
+#: :func:`automatic_design`). Measured on 70 seeds changed by relative 1e-12 or 1e-9: 62 pass
+#: without one, 5 need one and 3 two; all 70 then meet every spec on the dense sampling. A
+#: restart costs nothing unless it is needed.
+RESTARTS = 4
 #: Tops of the prefilter's shaping band, as fractions of the notch frequency.
 PREFILTER_TOPS = (0.33, 0.5)
 #: Candidate corner frequencies (rad/s) of the prefilter's double roll-off pole (0: none).

@@ -379,19 +379,13 @@ def design(prob: DpsProblem, warm_start: Controller, *, max_rounds: int = 4, mar
     fixed = tuple(i for i, e in enumerate(seed.elements) if isinstance(e, RealZero))[:1]
     nominal, table_error = tabulated_nominal(prob)
     # a failed loop is shaped again from a restart next to the warm start, as in the Eq. (11)
-    # design (warm-started from six of that design's outcomes, one loop was unstable for every member)
-    for attempt, shaping_seed in enumerate(_designs.SHAPING_SEEDS):
-        start = seed if attempt == 0 else _designs.restart_near(seed, shaping_seed)
-        rounds = qft.iterate_loop_shaping(bounds_at, nominal, check_members, prob.specs, w,
-                                          start, initial_bounds=bset, fixed=fixed,
-                                          max_rounds=max_rounds, use_lp=False, n_starts=n_starts, later_starts=1,
-                                          margin_db=margin_db, seed=shaping_seed, progress=say)
-        # (the dense check has no stability verdict for a distributed family: the shaper's own
-        # verdict on the nominal loop is the one that sees an unstable loop)
-        if (rounds.passed and rounds.loop.feasible) or attempt == len(_designs.SHAPING_SEEDS) - 1:
-            break
-        say(f"DPS loop fails its checks: shaping again from a restart near the warm start "
-            f"(seed {_designs.SHAPING_SEEDS[attempt + 1]})")
+    # design (warm-started from six of that design's outcomes, one loop was unstable for every
+    # member; the dense check has no stability verdict for a distributed family, the shaper's
+    # verdict on the nominal loop is the one that sees it)
+    rounds = qft.iterate_loop_shaping(bounds_at, nominal, check_members, prob.specs, w,
+                                      seed, initial_bounds=bset, fixed=fixed,
+                                      max_rounds=max_rounds, use_lp=False, n_starts=n_starts, later_starts=1,
+                                      margin_db=margin_db, restarts=_designs.RESTARTS, progress=say)
     G = rounds.loop.controller
     F, pre = _prefilter(prob, G, check_members)
     say(f"DPS prefilter: {pre.message} ({time.process_time() - t0:.1f} CPU-s)")
@@ -399,7 +393,7 @@ def design(prob: DpsProblem, warm_start: Controller, *, max_rounds: int = 4, mar
             "loop_feasible": bool(rounds.loop.feasible), "bounds_feasible": bool(rounds.bounds.feasible),
             "infeasible_bounds": tuple(rounds.bounds.infeasible), "rounds": rounds.rounds,
             "prefilter": pre.message, "prefilter_feasible": bool(pre.feasible),
-            "nominal_table_error": table_error, "shaping_seed": shaping_seed,
+            "nominal_table_error": table_error, "restarts": rounds.restarts,
             "family_passed": rounds.passed}
     return Design("distributed", G, F, info)
 

@@ -55,7 +55,7 @@ from .iteration import iterate_loop_shaping
 from .loopshape import LoopShapeResult
 from .specs import output_disturbance, robust_stability
 
-__all__ = ["GalleryProblem", "GalleryDesign", "Verification", "GALLERY", "gallery_problem", "gallery_design",
+__all__ = ["GalleryProblem", "GalleryDesign", "Verification", "GALLERY", "GALLERY_RESTARTS", "gallery_problem", "gallery_design",
            "gallery_verify", "gallery_members"]
 
 Params = Mapping[str, np.ndarray]
@@ -305,6 +305,12 @@ def gallery_members(prob: GalleryProblem, n_random: int = 2000, seed: int = 1, n
     return {k: np.concatenate(v) for k, v in cols.items()}
 
 
+#: Restarts of :func:`gallery_design`'s loop shaping. With 6 other perturbation seeds per problem,
+#: 3 of 42 designs called "feasible" had failed their own dense check (and the brute force, by
+#: 0.1 to 2.4 %); the restarts are for those.
+GALLERY_RESTARTS = 4
+
+
 @dataclasses.dataclass(frozen=True)
 class GalleryDesign:
     """A gallery problem solved by the package.
@@ -318,12 +324,19 @@ class GalleryDesign:
         The bounds it was shaped on.
     cpu_s : float
         CPU seconds of templates + bounds + loop shaping.
+    family_passed : bool
+        The design's own dense check of its check members (every frequency spec, stability)
+        passed after the last round. ``result.feasible`` alone judges the nominal loop.
+    restarts : int
+        Restarts near the seed the design needed (``iterate_loop_shaping``'s ``restarts``).
     """
 
     problem: GalleryProblem
     result: LoopShapeResult
     bounds: Any
     cpu_s: float
+    family_passed: bool
+    restarts: int
 
 
 def gallery_design(prob: GalleryProblem, *, n_grid: int = 5, phase_step: float = 2.0, max_rounds: int = 3,
@@ -332,7 +345,8 @@ def gallery_design(prob: GalleryProblem, *, n_grid: int = 5, phase_step: float =
     parameter), bounds of every spec, then
     :func:`~trilayer.runtime.qft.iteration.iterate_loop_shaping` (``shape_loop`` from
     ``default_structure(plant=...)``, a check of 300 random members and the vertices on a dense
-    grid, failing frequencies added) with its defaults.
+    grid, failing frequencies added, up to :data:`GALLERY_RESTARTS` restarts near the seed while the
+    loop still fails) with its defaults otherwise.
 
     Parameters
     ----------
@@ -363,13 +377,13 @@ def gallery_design(prob: GalleryProblem, *, n_grid: int = 5, phase_step: float =
     # the check family is a callable: its Nyquist count needs the plant's poles in the closed
     # right half plane (the family's members share the nominal's counts)
     kw: dict[str, Any] = {"plant_unstable_poles": prob.open_loop_rhp_poles(),
-                          "plant_origin_poles": prob.open_loop_origin_poles()}
+                          "plant_origin_poles": prob.open_loop_origin_poles(), "restarts": GALLERY_RESTARTS}
     kw.update(shape_kw)
     rounds = iterate_loop_shaping(lambda w: _bounds(prob.response(tpl_members, w), nominal, prob.specs, w, phases),
                                   nominal, family, prob.specs, prob.omega, initial_bounds=bset,
                                   max_rounds=max_rounds, **kw)
     res, bset = rounds.loop, rounds.bounds
-    return GalleryDesign(prob, res, bset, time.process_time() - t0)
+    return GalleryDesign(prob, res, bset, time.process_time() - t0, rounds.passed, rounds.restarts)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -7,11 +7,16 @@ shape the loop (:func:`~trilayer.runtime.qft.loopshape.shape_loop`), check every
 a dense sampling of the family (:func:`~trilayer.runtime.qft.checks.check_frequency_specs`), add
 the frequencies where a member fails to the design frequencies, recompute the bounds and reshape
 from the last controller.
+
+The optimiser's path is chaotic (a 1e-12 change of the seed can end on another local optimum), so
+a loop that still fails after the last round can be shaped again from a restart next to the seed
+(:func:`restart_near`, ``restarts=``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,11 +24,11 @@ import numpy as np
 
 from .checks import FrequencyCheck, check_frequency_specs
 from .controller import Controller
-from .loopshape import LoopShapeResult, shape_loop
+from .loopshape import LoopShapeResult, default_structure, shape_loop
 from .stability import StabilityCheck, closed_loop_stability
 from .validation import check_count, check_omega
 
-__all__ = ["ShapingRounds", "iterate_loop_shaping"]
+__all__ = ["ShapingRounds", "iterate_loop_shaping", "restart_near", "RESTART_SCALE"]
 
 
 @dataclass(frozen=True)
@@ -46,6 +51,8 @@ class ShapingRounds:
         Closed-loop stability of every member of ``family`` with the last controller (a loop can
         meet its bounds and every frequency spec and still leave members unstable); None when
         ``family`` is a kind :func:`closed_loop_stability` does not take.
+    restarts : int
+        Restarts (:func:`restart_near`) the result needed; 0 when the first attempt passed.
     """
 
     loop: LoopShapeResult
@@ -54,6 +61,7 @@ class ShapingRounds:
     checks: tuple[FrequencyCheck, ...]
     rounds: int
     stability: StabilityCheck | None
+    restarts: int = 0
 
     @property
     def passed(self) -> bool:
@@ -92,6 +100,8 @@ def iterate_loop_shaping(
     max_new: int = 12,
     plant_unstable_poles: int = 0,
     plant_origin_poles: int = 0,
+    restarts: int = 0,
+    accept: Callable[[Controller], bool] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> ShapingRounds:
     """Shape the loop, check the family densely, add the failing frequencies, reshape.
@@ -144,8 +154,15 @@ def iterate_loop_shaping(
     plant_unstable_poles, plant_origin_poles : int
         For a callable ``nominal``: its open right half-plane poles and poles at the origin
         (``shape_loop``'s Nyquist count).
+    restarts : int
+        Most restarts: while the last round's loop is infeasible, fails the dense check or is
+        refused by ``accept``, the rounds run again from ``restart_near(structure, seed + k)``
+        with perturbation seed ``seed + k``, ``k = 1, 2, ...`` (from the initial design
+        frequencies). 0: no restart.
+    accept : callable(Controller) -> bool, optional
+        A further test of a loop that passed (time-domain specs, say); None accepts it.
     progress : callable(str), optional
-        Receives one line per round.
+        Receives one line per round and per restart.
 
     Returns
     -------
@@ -168,32 +185,86 @@ def iterate_loop_shaping(
     w = check_omega(omega)
     max_rounds = check_count("max_rounds", max_rounds, 1)
     max_new = check_count("max_new", max_new, 1)
+    restarts = check_count("restarts", restarts, 0)
+    if accept is not None and not callable(accept):
+        raise TypeError(f"accept must be callable or None, got {type(accept).__name__}")
     bset = bounds_at(w) if initial_bounds is None else initial_bounds
-    ctrl = structure
-    for round_ in range(max_rounds):
-        res = shape_loop(_combined(bset), nominal, ctrl, fixed=fixed, use_lp=use_lp and round_ == 0,
-                         n_starts=n_starts if round_ == 0 else later_starts, margin_db=margin_db, maxiter=maxiter,
-                         seed=seed, specs=tuple(s for s in specs if getattr(s, "kind", "tracking") != "tracking"),
-                         plant_unstable_poles=plant_unstable_poles, plant_origin_poles=plant_origin_poles)
-        ctrl = res.controller
-        checks = check_frequency_specs(family, ctrl, specs)
-        stability = _family_stability(family, ctrl, plant_unstable_poles, plant_origin_poles)
-        failing = [c for c in checks if not c.family_passed]
-        say(f"loop shaping round {round_ + 1}: {res.message}; dense check "
-            + ", ".join(f"{c.label} {float(c.worst_magnitude.max()):.4g}" for c in checks)
-            + ("" if stability is None or stability.family_stable
-               else f"; {int(np.sum(~np.asarray(stability.stable)))} members unstable"))
-        if (not failing and (stability is None or stability.family_stable)) or round_ == max_rounds - 1:
+
+    def attempt(ctrl: Controller | None, seed: int, w: np.ndarray = w, bset: Any = bset) -> ShapingRounds:
+        for round_ in range(max_rounds):
+            res = shape_loop(_combined(bset), nominal, ctrl, fixed=fixed, use_lp=use_lp and round_ == 0,
+                             n_starts=n_starts if round_ == 0 else later_starts, margin_db=margin_db, maxiter=maxiter,
+                             seed=seed, specs=tuple(s for s in specs if getattr(s, "kind", "tracking") != "tracking"),
+                             plant_unstable_poles=plant_unstable_poles, plant_origin_poles=plant_origin_poles)
+            ctrl = res.controller
+            checks = check_frequency_specs(family, ctrl, specs)
+            stability = _family_stability(family, ctrl, plant_unstable_poles, plant_origin_poles)
+            failing = [c for c in checks if not c.family_passed]
+            say(f"loop shaping round {round_ + 1}: {res.message}; dense check "
+                + ", ".join(f"{c.label} {float(c.worst_magnitude.max()):.4g}" for c in checks)
+                + ("" if stability is None or stability.family_stable
+                   else f"; {int(np.sum(~np.asarray(stability.stable)))} members unstable"))
+            if (not failing and (stability is None or stability.family_stable)) or round_ == max_rounds - 1:
+                break
+            # an unstable member's Nyquist curve is on the wrong side of -1 near the frequency of
+            # its unstable closed-loop poles: design frequencies there give the bounds that forbid it
+            new = np.concatenate([c.worst_omega[~c.passed] for c in failing] + [_unstable_frequencies(stability)])
+            new = np.unique(np.round(np.log10(new), 3))  # distinct to 0.2 %
+            new = 10.0 ** new[np.argsort(new)][:max_new]
+            new = np.concatenate([new * f for f in (0.995, 1.0, 1.005)])
+            w = np.unique(np.concatenate([w, new]))
+            bset = bounds_at(w)
+        return ShapingRounds(res, w, bset, tuple(checks), round_ + 1, stability)
+
+    out = attempt(structure, seed)
+    for k in range(1, restarts + 1):
+        if not out.loop.feasible:
+            why = "the shaper calls the loop infeasible"
+        elif not out.passed:
+            why = "the loop fails its dense check"
+        elif accept is not None and not accept(out.loop.controller):
+            why = "the loop is not accepted"
+        else:
             break
-        # an unstable member's Nyquist curve is on the wrong side of -1 near the frequency of
-        # its unstable closed-loop poles: design frequencies there give the bounds that forbid it
-        new = np.concatenate([c.worst_omega[~c.passed] for c in failing] + [_unstable_frequencies(stability)])
-        new = np.unique(np.round(np.log10(new), 3))  # distinct to 0.2 %
-        new = 10.0 ** new[np.argsort(new)][:max_new]
-        new = np.concatenate([new * f for f in (0.995, 1.0, 1.005)])
-        w = np.unique(np.concatenate([w, new]))
-        bset = bounds_at(w)
-    return ShapingRounds(res, w, bset, tuple(checks), round_ + 1, stability)
+        if structure is None:  # shape_loop's own default, from the same design frequencies
+            structure = default_structure(float(w.min()), max(float(w.max()), 10.0 * float(w.min())), plant=nominal)
+        say(f"{why}: restart {k} of {restarts}, near the seed (perturbation seed {seed + k})")
+        out = dataclasses.replace(attempt(restart_near(structure, seed + k), seed + k), restarts=k)
+    return out
+
+
+#: Size of a restart's move (:func:`restart_near`), in the refinement's log coordinates.
+RESTART_SCALE = 1e-6
+
+
+def restart_near(ctrl: Controller, seed: int) -> Controller:
+    """A loop-shaping start next to ``ctrl``, from which the optimiser takes another path.
+
+    Each free parameter (log gain, log corner frequencies, logit dampings) is moved by
+    :data:`RESTART_SCALE` times a standard normal draw of ``numpy.random.default_rng(seed)``.
+
+    Parameters
+    ----------
+    ctrl : Controller
+    seed : int
+
+    Returns
+    -------
+    Controller
+        Same structure as ``ctrl``.
+
+    Examples
+    --------
+    >>> from trilayer.runtime import qft
+    >>> G = qft.Controller((qft.Gain(2.0), qft.RealZero(1.0), qft.RealPole(30.0)))
+    >>> [round(e.omega, 4) for e in qft.restart_near(G, 1).elements[1:]]
+    [1.0, 30.0]
+    """
+    if not isinstance(ctrl, Controller):
+        raise TypeError(f"ctrl must be a Controller, got {type(ctrl).__name__}")
+    rng = np.random.default_rng(seed)
+    return Controller(tuple(e.from_params(e.to_params() + RESTART_SCALE * rng.standard_normal(e.to_params().size))
+                            for e in ctrl.elements))
 
 
 def _family_stability(family: Any, ctrl: Controller, p_rhp: Any, p_origin: Any) -> StabilityCheck | None:

@@ -177,8 +177,8 @@ def _designs_text(report: Report, prob: Any, designs: Mapping[str, Any],
         "the package's QFT design - bounds of the three frequency specs on the templates, automatic "
         "loop shaping that minimises the cost of feedback, then an automatic prefilter against the "
         f"tolerance models of the step specs. Loop shaping: {info.get('loop_shaping', 'n/a')}"
-        + (f" (restarted near the seed, seed {info['shaping_seed']}: the loops of the "
-           "earlier seeds failed their dense check or the step specs)" if info.get("shaping_seed") else "")
+        + (f" (after {info['restarts']} restart(s) near the seed: the earlier loops failed their "
+           "checks or the step specs)" if info.get("restarts") else "")
         + f". Prefilter: {info.get('prefilter', 'n/a')}. Design time "
         f"{info.get('design_time_s', float('nan')):.1f} s.")
     rows = []

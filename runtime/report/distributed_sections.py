@@ -138,8 +138,8 @@ def _design(report: Report, p: Parameters, control: Any) -> None:
         f"Design {new.info['cpu_seconds']:.1f} CPU-s (the loop shaping's nominal plant tabulated as a spline, "
         f"max relative error {new.info['nominal_table_error']:.1e}; bounds and checks on the exact plant): "
         f"{new.info['loop_shaping']}"
-        + (f" (restarted near the warm start, seed {new.info['shaping_seed']}: the loops of the earlier "
-           "seeds failed their checks)" if new.info.get("shaping_seed") else "")
+        + (f" (after {new.info['restarts']} restart(s) near the warm start: the earlier loops failed "
+           "their checks)" if new.info.get("restarts") else "")
         + f"; prefilter: {new.info['prefilter']}.")
     rows = []
     for spec in names:
