@@ -339,6 +339,7 @@ def prefilter_for(prob: ControlProblem, G: Controller, members: _plant.PlantFami
 #: without one, 5 need one and 3 two; all 70 then meet every spec on the dense sampling. A
 #: restart costs nothing unless it is needed.
 RESTARTS = 4
+
 #: Tops of the prefilter's shaping band, as fractions of the notch frequency.
 PREFILTER_TOPS = (0.33, 0.5)
 #: Candidate corner frequencies (rad/s) of the prefilter's double roll-off pole (0: none).
