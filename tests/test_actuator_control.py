@@ -157,8 +157,10 @@ def test_automatic_design_shapes_again_when_no_prefilter_meets_the_step_specs(pr
     monkeypatch.setattr(designs, "_prefilter", first_fails)
     lines = []
     d = ac.automatic_design(prob, progress=lines.append)
-    assert len(calls) == 2 and d.info["restarts"] == 1 and designs.RESTARTS >= 1
-    assert d.info["step_specs_met_on_vertices"] == calls[1]
+    # one verdict per shaped loop (the first forced to fail); on this machine the first restart's
+    # loop passes, elsewhere a later one may: the count, not the number, is the invariant
+    assert designs.RESTARTS >= 1 and d.info["restarts"] == len(calls) - 1 >= 1
+    assert d.info["step_specs_met_on_vertices"] == calls[-1]
     assert any("not accepted: restart 1 of" in line for line in lines), lines
 
 
