@@ -150,7 +150,7 @@ def test_step_checks_in_member_chunks_equal_one_batch(p, monkeypatch):
 def test_design_restarts_near_the_warm_start_when_the_loop_fails(p, monkeypatch):
     """The dense check has no stability verdict for a distributed family, so the loop shaping
     restarts (qft.iterate_loop_shaping's ``restarts``, tested there) when the shaper calls a
-    loop infeasible: warm-started from 14 outcomes of the Eq. (11) design, one ended unstable
+    loop infeasible: warm-started from 18 outcomes of the Eq. (11) design, one ended unstable
     for all 1012 check members. Here the shaping and the prefilter are stood in for: the design
     asks for the Eq. (11) design's restarts and reports how many were needed."""
     from dataclasses import replace

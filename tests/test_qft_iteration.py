@@ -82,3 +82,7 @@ def test_restart_near_moves_every_free_parameter_a_little_and_is_deterministic()
     moved = np.concatenate([ea.to_params() - e.to_params() for ea, e in zip(a.elements, G.elements)])
     assert moved.size == 5 and np.all(moved != 0)
     assert np.all(np.abs(moved) < 6 * qft.RESTART_SCALE)
+    # fixed elements (shape_loop's ``fixed``, negative indices too) stay as they are
+    kept = qft.restart_near(G, 1, fixed=(2, -1))
+    assert kept.elements[2] == G.elements[2] and kept.elements[4] == G.elements[4]
+    assert kept.elements[3] != G.elements[3] and kept.elements[0] != G.elements[0]

@@ -336,7 +336,7 @@ def prefilter_for(prob: ControlProblem, G: Controller, members: _plant.PlantFami
 #: Most restarts of the loop shaping (:func:`~trilayer.runtime.qft.iteration.iterate_loop_shaping`'s
 #: ``restarts``) while the loop fails its checks or no prefilter meets the step specs (see
 #: :func:`automatic_design`). Measured on 70 seeds changed by relative 1e-12 or 1e-9: 62 pass
-#: without one, 5 need one and 3 two; all 70 then meet every spec on the dense sampling. A
+#: without one, 7 need one and 1 two; all 70 then meet every spec on the dense sampling. A
 #: restart costs nothing unless it is needed.
 RESTARTS = 4
 

@@ -379,7 +379,7 @@ def design(prob: DpsProblem, warm_start: Controller, *, max_rounds: int = 4, mar
     fixed = tuple(i for i, e in enumerate(seed.elements) if isinstance(e, RealZero))[:1]
     nominal, table_error = tabulated_nominal(prob)
     # a failed loop is shaped again from a restart next to the warm start, as in the Eq. (11)
-    # design (warm-started from 14 of that design's outcomes, one loop was unstable for every
+    # design (warm-started from 18 of that design's outcomes, one loop was unstable for every
     # member; the dense check has no stability verdict for a distributed family, the shaper's
     # verdict on the nominal loop is the one that sees it)
     rounds = qft.iterate_loop_shaping(bounds_at, nominal, check_members, prob.specs, w,

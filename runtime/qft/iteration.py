@@ -16,8 +16,7 @@ a loop that still fails after the last round can be shaped again from a restart 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -156,7 +155,7 @@ def iterate_loop_shaping(
         (``shape_loop``'s Nyquist count).
     restarts : int
         Most restarts: while the last round's loop is infeasible, fails the dense check or is
-        refused by ``accept``, the rounds run again from ``restart_near(structure, seed + k)``
+        refused by ``accept``, the rounds run again from ``restart_near(structure, seed + k, fixed)``
         with perturbation seed ``seed + k``, ``k = 1, 2, ...`` (from the initial design
         frequencies). 0: no restart.
     accept : callable(Controller) -> bool, optional
@@ -229,7 +228,7 @@ def iterate_loop_shaping(
         if structure is None:  # shape_loop's own default, from the same design frequencies
             structure = default_structure(float(w.min()), max(float(w.max()), 10.0 * float(w.min())), plant=nominal)
         say(f"{why}: restart {k} of {restarts}, near the seed (perturbation seed {seed + k})")
-        out = dataclasses.replace(attempt(restart_near(structure, seed + k), seed + k), restarts=k)
+        out = replace(attempt(restart_near(structure, seed + k, fixed), seed + k), restarts=k)
     return out
 
 
@@ -237,16 +236,19 @@ def iterate_loop_shaping(
 RESTART_SCALE = 1e-6
 
 
-def restart_near(ctrl: Controller, seed: int) -> Controller:
+def restart_near(ctrl: Controller, seed: int, fixed: Sequence[int] = ()) -> Controller:
     """A loop-shaping start next to ``ctrl``, from which the optimiser takes another path.
 
-    Each free parameter (log gain, log corner frequencies, logit dampings) is moved by
-    :data:`RESTART_SCALE` times a standard normal draw of ``numpy.random.default_rng(seed)``.
+    Each free parameter (log gain, log corner frequencies, logit dampings) of the elements not in
+    ``fixed`` is moved by :data:`RESTART_SCALE` times a standard normal draw of
+    ``numpy.random.default_rng(seed)``.
 
     Parameters
     ----------
     ctrl : Controller
     seed : int
+    fixed : sequence of int
+        Elements kept as they are (``shape_loop``'s ``fixed``).
 
     Returns
     -------
@@ -262,9 +264,11 @@ def restart_near(ctrl: Controller, seed: int) -> Controller:
     """
     if not isinstance(ctrl, Controller):
         raise TypeError(f"ctrl must be a Controller, got {type(ctrl).__name__}")
+    keep = {i % len(ctrl.elements) for i in fixed}
     rng = np.random.default_rng(seed)
-    return Controller(tuple(e.from_params(e.to_params() + RESTART_SCALE * rng.standard_normal(e.to_params().size))
-                            for e in ctrl.elements))
+    return Controller(tuple(e if i in keep else
+                            e.from_params(e.to_params() + RESTART_SCALE * rng.standard_normal(e.to_params().size))
+                            for i, e in enumerate(ctrl.elements)))
 
 
 def _family_stability(family: Any, ctrl: Controller, p_rhp: Any, p_origin: Any) -> StabilityCheck | None:
