@@ -35,7 +35,7 @@ STATED_TOLERANCE = {
                                      "nonminimum_phase", "delay", "interval")},
 }
 CASE_KEYS = {"name", "unit", "work", "agreement", "best_agreement", "tolerance", "package", "best",
-             "naive", "floor", "vs_best", "vs_naive", "budget_s"}
+             "naive", "floor", "vs_best", "vs_naive", "budget_s", "others"}
 
 
 #: The cases of the quick run: all but six of the seven gallery cases, which run the same code
@@ -81,6 +81,9 @@ def test_json_has_exactly_the_schema(quick_run):
             assert set(record[path]) == {"cpu_s", "wall_s"}
             assert all(isinstance(v, float) and math.isfinite(v) and v > 0 for v in record[path].values())
             assert record[ratio] == pytest.approx(record[path]["cpu_s"] / record["package"]["cpu_s"])
+        assert isinstance(record["others"], dict), record
+        for timing in record["others"].values():
+            assert set(timing) == {"cpu_s", "wall_s"} and all(v > 0 for v in timing.values()), record
     by_name = {r["name"]: r for r in document["cases"]}
     # every case but the derive budget has the best plain code and the naive peer beside it
     # (budget cases: the derive wall time and the QFT gallery designs, which have no peer)
@@ -88,6 +91,7 @@ def test_json_has_exactly_the_schema(quick_run):
         budget_case = name == "derive_wall_time" or name.startswith("gallery_")
         assert (record["best"] is None) == budget_case, name
         assert (record["budget_s"] is None) != budget_case, name
+    assert set(by_name["element_matrices"]["others"]) == {"unchecked"}
     blas = document["machine"]["blas"]
     assert isinstance(blas, list) and all("internal_api" in b for b in blas)
 
@@ -139,7 +143,7 @@ def test_write_json_replaces_the_file_whole(tmp_path):
                    "best_agreement": None, "tolerance": 0.0,
                    "package": {"cpu_s": 1.0, "wall_s": 1.5}, "best": {"cpu_s": 2.0, "wall_s": 2.5},
                    "naive": None, "floor": None, "vs_best": 2.0, "vs_naive": None,
-                   "budget_s": None}]}
+                   "budget_s": None, "others": {}}]}
     assert [p.name for p in tmp_path.iterdir()] == ["out.json"]  # no temporary left behind
 
 
@@ -165,3 +169,24 @@ def test_plain_element_matrices_equal_the_generated_ones_across_blocks():
     mass, stiffness = plain.element_matrices(EI, rho_a, length, block=16)
     np.testing.assert_allclose(mass, beam_element.element_mass(length, rho_a), rtol=1e-14)
     np.testing.assert_allclose(stiffness, beam_element.element_stiffness(EI, length), rtol=1e-14)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, np.inf, np.nan])
+@pytest.mark.parametrize("which", ["EI", "rho_a", "length"])
+def test_checked_plain_element_matrices_refuse_what_the_generated_ones_refuse(which, bad):
+    # the bench's "best plain" element matrices make the package's argument checks: same work
+    from trilayer.generated import beam_element
+    from trilayer.runtime.bench import plain
+
+    args = {name: np.full(40, 1.5) for name in ("EI", "rho_a", "length")}
+    args[which][17] = bad
+    with pytest.raises(ValueError, match=which):
+        plain.element_matrices(args["EI"], args["rho_a"], args["length"], check=True)
+    with pytest.raises(ValueError, match=which):
+        if which == "EI":
+            beam_element.element_stiffness(args["EI"], args["length"])
+        else:
+            beam_element.element_mass(args["length"], args["rho_a"])
+    with np.errstate(all="ignore"):  # unchecked: no error, whatever comes out
+        mass, _ = plain.element_matrices(args["EI"], args["rho_a"], args["length"])
+    assert mass.shape == (4, 4, 40)

@@ -105,13 +105,16 @@ def _case_element_matrices(quick: bool, repeats: int) -> CaseResult:
     def naive() -> tuple[numpy.ndarray, numpy.ndarray]:
         return numpy.asarray(mass(length, rho_a)[0]), numpy.asarray(stiffness(EI, length)[0])
 
-    side = measure_side_by_side({"package": package, "best": lambda: plain.element_matrices(EI, rho_a, length),
-                                 "naive": naive, "floor": lambda: plain.write_floor(n)}, repeats)
+    side = measure_side_by_side({
+        "package": package, "best": lambda: plain.element_matrices(EI, rho_a, length, check=True),
+        "unchecked": lambda: plain.element_matrices(EI, rho_a, length),
+        "naive": naive, "floor": lambda: plain.write_floor(n)}, repeats)
     (package_t, (M, K)), (best_t, (M_best, K_best)) = side["package"], side["best"]
     (naive_t, (M_ref, K_ref)), (floor_t, _) = side["naive"], side["floor"]
     return CaseResult(
         name="element_matrices", work=n, unit="element (mass + stiffness 4x4)",
         package=package_t, best=best_t, naive=naive_t, floor=floor_t,
+        others=(("unchecked", side["unchecked"][0]),),
         agreement=max(max_rel(M, M_ref), max_rel(K, K_ref)), tolerance=1e-13,
         best_agreement=max(max_rel(M_best, M_ref), max_rel(K_best, K_ref)),
         metric="max relative entry difference from sympy.lambdify",
@@ -119,9 +122,12 @@ def _case_element_matrices(quick: bool, repeats: int) -> CaseResult:
         note="package: generated code, each matrix an exact 16 x 3 coefficient matrix times the "
              "monomial stack (rho_a l, rho_a l^2, rho_a l^3; EI/l, EI/l^2, EI/l^3), every entry written "
              "in place from its nonzero coefficients (numpy.multiply(out=), no BLAS) in 16384-element "
-             "blocks, arguments checked; best plain: the textbook "
-             "matrices rho_a l/420 [[156, 22 l, ...]] and EI/l^3 [[12, 6 l, ...]], each distinct entry "
-             "written in place (numpy.multiply(out=)) and its mirror copied, in the same blocks; "
+             "blocks, each argument checked finite and > 0 (its min and max; element_mass and "
+             "element_stiffness each check length); best plain: the same checks (once per "
+             "argument), then the textbook matrices rho_a l/420 [[156, 22 l, ...]] and "
+             "EI/l^3 [[12, 6 l, ...]], each distinct entry written in place (numpy.multiply(out=)) "
+             "and its mirror copied, in the same blocks; unchecked: that plain code without the "
+             "checks (not the same work: bad arguments come out as NaN or negative mass); "
              "naive: sympy.lambdify(modules='numpy') of the same expressions "
              "(trilayer.derive.emit.lambdified; lambdify time not counted); floor: writing the 32 n "
              "output floats once")

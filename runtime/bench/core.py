@@ -102,6 +102,9 @@ class CaseResult:
         anything needed to read the figures (sizes, subsets, what each path does).
     scaling : tuple of (str, float) pairs
         optional scaling rows ``(label, CPU seconds)`` of the package path.
+    others : tuple of (str, Timing) pairs
+        further paths timed beside the others, shown for context and not compared (e.g. the
+        best plain code without the argument checks the package and ``best`` make).
     """
 
     name: str
@@ -120,6 +123,7 @@ class CaseResult:
     budget_clock: str = "wall"
     note: str = ""
     scaling: tuple[tuple[str, float], ...] = ()
+    others: tuple[tuple[str, Timing], ...] = ()
 
     @property
     def vs_best(self) -> float | None:
@@ -146,7 +150,8 @@ class CaseResult:
                 "agreement": self.agreement, "best_agreement": self.best_agreement,
                 "tolerance": self.tolerance, "package": timing(self.package),
                 "best": timing(self.best), "naive": timing(self.naive), "floor": timing(self.floor),
-                "vs_best": self.vs_best, "vs_naive": self.vs_naive, "budget_s": self.budget_s}
+                "vs_best": self.vs_best, "vs_naive": self.vs_naive, "budget_s": self.budget_s,
+                "others": {label: t.as_json() for label, t in self.others}}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -314,7 +319,7 @@ def format_result(result: CaseResult) -> str:
     """
     lines = [f"  {'':<11} {'CPU':>10} {'wall':>10}   throughput (CPU)"]
     for label, timing in (("package", result.package), ("best plain", result.best),
-                          ("naive", result.naive), ("floor", result.floor)):
+                          ("naive", result.naive), ("floor", result.floor), *result.others):
         if timing is not None:
             lines.append(f"  {label:<11} {_seconds(timing.cpu_s):>10} {_seconds(timing.wall_s):>10}   "
                          f"{result.work / max(timing.cpu_s, 1e-12):.4g} {result.unit}/s")
@@ -327,6 +332,8 @@ def format_result(result: CaseResult) -> str:
         ratios.append(f"vs naive {result.vs_naive:.3g}x")
     if result.floor is not None:
         ratios.append(f"{result.package.cpu_s / max(result.floor.cpu_s, 1e-12):.3g}x the floor")
+    for label, timing in result.others:
+        ratios.append(f"vs {label} {timing.cpu_s / result.package.cpu_s:.3g}x")
     if ratios:
         lines.append("  " + "; ".join(ratios))
     status = "ok" if result.agrees else "OUT OF TOLERANCE"

@@ -62,14 +62,20 @@ def modal_arithmetic_floor(n_members: int, n_modes: int, omega: numpy.ndarray) -
 # --- element matrices ------------------------------------------------------------------------
 
 def element_matrices(EI: numpy.ndarray, rho_a: numpy.ndarray, length: numpy.ndarray,
-                     block: int = 16384) -> tuple[numpy.ndarray, numpy.ndarray]:
+                     block: int = 16384, check: bool = False) -> tuple[numpy.ndarray, numpy.ndarray]:
     """The textbook Hermite beam element, mass and stiffness, ``(4, 4, n)`` each.
 
     ``M = rho_a l / 420 [[156, 22l, 54, -13l], ...]``, ``K = EI / l^3 [[12, 6l, -12, 6l], ...]``
     of any FEM text, each distinct entry computed once and written in place
     (``numpy.multiply(..., out=...)``) into preallocated arrays, its mirror copied; ``block``
-    elements at a time, so that the few scale factors of a block stay in cache.
+    elements at a time, so that the few scale factors of a block stay in cache. With ``check``,
+    first the package's argument contract: each argument finite and ``> 0`` (its min and max),
+    else ``ValueError`` (garbage in would otherwise come out as silent NaN or negative mass).
     """
+    if check:
+        for name, a in (("EI", EI), ("rho_a", rho_a), ("length", length)):
+            if not (a.min() > 0 and a.max() < numpy.inf):
+                raise ValueError(f"element_matrices: {name} must be finite and > 0")
     n = length.size
     mass, stiffness = numpy.empty((4, 4, n)), numpy.empty((4, 4, n))
     mul = numpy.multiply
