@@ -177,7 +177,7 @@ class _Printer(NumPyPrinter):
         return super()._print_Pow(expr, rational=rational)
 
 
-def _signature_and_docstring(fn: Function) -> list[str]:
+def _signature_and_docstring(fn: Function, blocks: bool = False) -> list[str]:
     args = ", ".join(f"{a.name}: ArrayLike" for a in fn.arguments)
     returns = ("numpy.ndarray" if len(fn.outputs) == 1
                else f"tuple[{', '.join('numpy.ndarray' for _ in fn.outputs)}]")
@@ -199,7 +199,10 @@ def _signature_and_docstring(fn: Function) -> list[str]:
     domains = "".join(f", {kind}={tuple(a.name for a in fn.arguments if a.domain == kind)!r}"
                       for kind in ("positive", "nonnegative")
                       if any(a.domain == kind for a in fn.arguments))
-    lines.append(f'    ({targets}), batch = broadcast_arguments("{fn.name}", dict({kwargs}){domains})')
+    if blocks:  # the values of larger arguments are checked block by block, by batch_blocks
+        lines.append(f'    ({targets}), batch, check = broadcast_for_blocks("{fn.name}", dict({kwargs}){domains})')
+    else:
+        lines.append(f'    ({targets}), batch = broadcast_arguments("{fn.name}", dict({kwargs}){domains})')
     return lines
 
 
@@ -214,7 +217,7 @@ def _allocations(fn: Function) -> list[str]:
 def _render_direct(fn: Function) -> str:
     """Common subexpressions as temporaries, then each entry assigned from its expression."""
     printer = _Printer()  # exact rationals print as p/q literals
-    lines = _signature_and_docstring(fn)
+    lines = _signature_and_docstring(fn, blocks=fn.blocked)
     body = []
     if fn.definitions:
         body.append("# Definitions")
@@ -241,7 +244,7 @@ def _render_direct(fn: Function) -> str:
         lines += ["    # Outputs"] + _allocations(fn)
         lines += ["    # A cache-sized block of the batch at a time: the intermediate terms stay in cache.",
                   f"    for ({targets}), ({blocks}), _ in batch_blocks(({targets}), ({outputs}), batch, 0, "
-                  "shaped=True):"]
+                  "shaped=True, check=check):"]
         lines += [f"        {line}" for line in body + ["# Outputs"] + assignments]
     lines.append(f"    return {', '.join(out.name for out in fn.outputs)}")
     return "\n".join(lines) + "\n"
@@ -347,7 +350,7 @@ def _render_coefficients(fn: Function, poly: _Polynomial) -> str:
 
 def _render_polynomial(fn: Function, poly: _Polynomial) -> str:
     """Monomials of each block of the batch, then every output entry from them (:func:`_entry_lines`)."""
-    lines = _signature_and_docstring(fn)
+    lines = _signature_and_docstring(fn, blocks=True)
     lines.append("    # Outputs")
     lines += _allocations(fn)
     names = [a.name for a in fn.arguments]
@@ -359,7 +362,7 @@ def _render_polynomial(fn: Function, poly: _Polynomial) -> str:
               "    # product with a few monomials is memory-bound, and BLAS threads keep spinning after it).",
               f'    with float_errors_raise("{fn.name}"):',
               f"        for ({targets}), ({blocks}), terms in batch_blocks(({targets}), ({outputs}), batch, "
-              f"{len(poly.monomials)}):"]
+              f"{len(poly.monomials)}, check=check):"]
     arguments = {a.symbol for a in fn.arguments}
     lines += [f"            {line}" for line in _monomial_chain(poly.monomials, arguments)]
     for out in fn.outputs:
@@ -398,11 +401,11 @@ def _render_function(fn: Function) -> str:
 
 
 def _support_names(module: Module) -> str:
-    if any(_polynomial(fn) is not None for fn in module.functions):
-        return "batch_blocks, broadcast_arguments, float_errors_raise"
-    if any(fn.blocked for fn in module.functions):
-        return "batch_blocks, broadcast_arguments"
-    return "broadcast_arguments"
+    polynomial = [_polynomial(fn) is not None for fn in module.functions]
+    blocked = [p or fn.blocked for p, fn in zip(polynomial, module.functions)]
+    names = (["batch_blocks", "broadcast_for_blocks"] if any(blocked) else []) + (
+        ["broadcast_arguments"] if not all(blocked) else []) + (["float_errors_raise"] if any(polynomial) else [])
+    return ", ".join(sorted(names))
 
 
 def _render_module(module: Module) -> str:

@@ -32,39 +32,84 @@ def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], posit
     ValueError
         If an argument is not finite or has the wrong sign, or the shapes do not broadcast.
     """
-    arrays = []
+    arrays, batch, check = broadcast_for_blocks(function, arguments, positive, nonnegative)
+    for array, (name, expected) in zip(arrays, check.expected):
+        if array.size != 1:  # (single values are checked already)
+            check_values(function, name, array, expected)
+    return arrays, batch
+
+
+def broadcast_for_blocks(function: str, arguments: Mapping[str, ArrayLike], positive: tuple[str, ...] = (),
+                         nonnegative: tuple[str, ...] = ()
+                         ) -> tuple[list[numpy.ndarray], tuple[int, ...], "BlockCheck"]:
+    """:func:`broadcast_arguments` for a function that walks :func:`batch_blocks`: the values of
+    an argument with more than one element are checked block by block instead (pass the returned
+    :class:`BlockCheck` as ``batch_blocks(check=...)``), so that a block of it is read from memory
+    once, for the check and the arithmetic, not once more before; single values are checked here.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`broadcast_arguments` (a bad value of a larger argument: from ``batch_blocks``).
+    """
+    arrays, expected = [], []
     for name, value in arguments.items():
         array = numpy.asarray(value)
         if array.dtype.kind not in "iuf":
             raise TypeError(f"{function}: argument {name!r} must be a real number or an array of "
                             f"real numbers, got {type(value).__name__} of dtype {array.dtype}")
         array = array.astype(numpy.float64, copy=False)
-        if array.size:
-            # two reductions, no temporaries: min and max propagate NaN, so NaN fails every test
-            low, high = array.min(), array.max()
-            if name in positive:
-                ok, expected = low > 0, "finite and > 0"
-            elif name in nonnegative:
-                ok, expected = low >= 0, "finite and >= 0"
-            else:
-                ok, expected = low > -numpy.inf, "finite"
-            if not (ok and high < numpy.inf):
-                bad = ~numpy.isfinite(array) | ((array <= 0) if name in positive else
-                                                (array < 0) if name in nonnegative else False)
-                raise ValueError(f"{function}: argument {name!r} must be {expected}, "
-                                 f"got {float(array[bad].flat[0])!r}")
+        kind = "finite and > 0" if name in positive else "finite and >= 0" if name in nonnegative else "finite"
+        if array.size == 1:
+            check_values(function, name, array, kind)
         arrays.append(array)
+        expected.append((name, kind))
     try:
         batch = numpy.broadcast_shapes(*(array.shape for array in arrays))
     except ValueError:
         shapes = ", ".join(f"{name} {array.shape}" for name, array in zip(arguments, arrays))
         raise ValueError(f"{function}: argument shapes do not broadcast together: {shapes}; "
                          "the batch axes of all arguments must be broadcast-compatible") from None
-    return arrays, batch
+    return arrays, batch, BlockCheck(function, tuple(expected))
+
+
+def check_values(function: str, name: str, array: numpy.ndarray, expected: str) -> None:
+    """Raise ``ValueError`` naming ``function``, ``name`` and the first offending value unless every
+    value of ``array`` is as ``expected`` (``"finite"``, ``"finite and > 0"``, ``"finite and >= 0"``)."""
+    if not array.size:
+        return
+    # two reductions, no temporaries: min and max propagate NaN, so NaN fails every test
+    low, high = array.min(), array.max()
+    ok = low > 0 if expected == "finite and > 0" else low >= 0 if expected == "finite and >= 0" else low > -numpy.inf
+    if not (ok and high < numpy.inf):
+        bad = ~numpy.isfinite(array) | ((array <= 0) if expected == "finite and > 0" else
+                                        (array < 0) if expected == "finite and >= 0" else False)
+        raise ValueError(f"{function}: argument {name!r} must be {expected}, got {float(array[bad].flat[0])!r}")
+
+
+class BlockCheck:
+    """The value checks :func:`broadcast_for_blocks` leaves to :func:`batch_blocks`.
+
+    Parameters
+    ----------
+    function : str
+        The function's name, for the error.
+    expected : tuple of (str, str)
+        Per argument, its name and what its values must be (see :func:`check_values`).
+    """
+
+    def __init__(self, function: str, expected: tuple[tuple[str, str], ...]) -> None:
+        self.function, self.expected = function, expected
+
+    def __call__(self, block: Sequence[numpy.ndarray]) -> None:
+        """Check one block of the arguments (a single value, 0-d, was checked already)."""
+        for array, (name, expected) in zip(block, self.expected):
+            if array.ndim:
+                check_values(self.function, name, array, expected)
 
 
 def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.ndarray], batch: tuple[int, ...],
-                 n_terms: int, shaped: bool = False
+                 n_terms: int, shaped: bool = False, check: BlockCheck | None = None
                  ) -> Iterator[tuple[list[numpy.ndarray], tuple[numpy.ndarray, ...], numpy.ndarray]]:
     """Walk the flattened batch in blocks of :data:`BLOCK` elements.
 
@@ -72,6 +117,7 @@ def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.nda
     batch), views of the outputs (an output of shape ``(*shape, *batch)``, freshly allocated, is
     seen as ``(prod(shape), block)``, or ``(*shape, block)`` with ``shaped``) and an
     uninitialised ``(n_terms, block)`` array for the block's monomials, reused from block to block.
+    ``check`` (from :func:`broadcast_for_blocks`) checks each block's arguments before it is yielded.
     """
     total = math.prod(batch)
     flat = [a.reshape(()) if a.size == 1 else numpy.broadcast_to(a, batch).reshape(total) for a in arguments]
@@ -82,7 +128,10 @@ def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.nda
         stop = min(start + BLOCK, total)
         views = tuple(r[:, start:stop].reshape(shape + (stop - start,)) if shaped else r[:, start:stop]
                       for r, shape in zip(rows, shapes))
-        yield [a if a.ndim == 0 else a[start:stop] for a in flat], views, terms[:, :stop - start]
+        block = [a if a.ndim == 0 else a[start:stop] for a in flat]
+        if check is not None:
+            check(block)
+        yield block, views, terms[:, :stop - start]
 
 
 @contextlib.contextmanager

@@ -4,11 +4,11 @@
 """Provenance of ``generated/``: the sympy that emitted it and what it was emitted from."""
 
 SYMPY_VERSION = '1.14.0'
-DERIVE_SOURCES_SHA256 = 'bc987954f47c4de4fe912d6e255ea8446ce6343a6f2bc919b1956fdce4f59ec7'
+DERIVE_SOURCES_SHA256 = '4a3600071411eea6cf8bc5dc57a25d1ea6bc784f11496ef35fba53dc8f769d2d'
 FILES_SHA256 = {'__init__.py': 'e87b5b1c40c8300a8aeaa4a1292a80284290c1c413f386e4e8f8d24cee6bdc14',
- '_support.py': '9d1af0c6abd4c2cd670e435760aef51d0b053ba9fec8e70e217e82b78f662757',
+ '_support.py': 'f48a9b6e875f29ddd1e12a91b0bb5dd83f439a082ffab667f788cd11f2b46b69',
  'admittance_series.py': '9394e5a9cc1145e796daa441e8ad0ffe1282a92c32b2427bcd74772cdb7234db',
- 'beam_element.py': '56743bd3566315d42ed4854f945d283806d8791088702a37b8dea2a8f36ad0e7',
- 'beam_exact.py': '7f31816ee4802bb8a3c688961cb0730e03f18eb5cb0a16ed780cea4acbf8cb29',
+ 'beam_element.py': 'b900bf331b4898c8d6d88e4e76ed42d63b93c1b4bbdc0534017a463cb1ff3571',
+ 'beam_exact.py': 'd92800f33ee0cc5ae78202b559b2fbe2705272461c74f7e13d7c9b162bbcc927',
  'coupling.py': '0da994d3d7c7e324f3caf8b7fe749a944526e7189da3cb17caf89f6b8175d2ef',
  'errata.py': '9b2e3ae9c2f42d057c90c1f6cc801d252b0b2cda34c5c489d5a7bc2d638ef93d'}

@@ -22,7 +22,7 @@ printed Eq. (23)-(24) integrate ``N'`` instead (see :mod:`trilayer.derive.errata
 import numpy
 from numpy.typing import ArrayLike
 
-from ._support import batch_blocks, broadcast_arguments, float_errors_raise
+from ._support import batch_blocks, broadcast_arguments, broadcast_for_blocks, float_errors_raise
 
 
 __all__ = ['flexural_rigidity', 'mass_per_length', 'shape_functions', 'element_mass', 'element_stiffness', 'tip_mass_matrix', 'moment_load']
@@ -120,14 +120,14 @@ def shape_functions(length: ArrayLike, x: ArrayLike) -> numpy.ndarray:
 
     ``batch`` is the broadcast shape of the arguments.
     """
-    (length, x), batch = broadcast_arguments("shape_functions", dict(length=length, x=x), positive=('length',))
+    (length, x), batch, check = broadcast_for_blocks("shape_functions", dict(length=length, x=x), positive=('length',))
     # Outputs
     N = numpy.empty((4,) + batch)
     # Monomials of the arguments, a cache-sized block of the batch at a time, then every entry,
     # one by one, as its exact combination of them, straight into the output (no matmul: a
     # product with a few monomials is memory-bound, and BLAS threads keep spinning after it).
     with float_errors_raise("shape_functions"):
-        for (length, x), (N_block,), terms in batch_blocks((length, x), (N,), batch, 6):
+        for (length, x), (N_block,), terms in batch_blocks((length, x), (N,), batch, 6, check=check):
             terms[0] = 1
             terms[1] = x
             terms[2] = (x*x)/length
@@ -188,14 +188,14 @@ def element_mass(length: ArrayLike, rho_a: ArrayLike) -> numpy.ndarray:
 
     ``batch`` is the broadcast shape of the arguments.
     """
-    (length, rho_a), batch = broadcast_arguments("element_mass", dict(length=length, rho_a=rho_a), positive=('length', 'rho_a'))
+    (length, rho_a), batch, check = broadcast_for_blocks("element_mass", dict(length=length, rho_a=rho_a), positive=('length', 'rho_a'))
     # Outputs
     mass = numpy.empty((4, 4) + batch)
     # Monomials of the arguments, a cache-sized block of the batch at a time, then every entry,
     # one by one, as its exact combination of them, straight into the output (no matmul: a
     # product with a few monomials is memory-bound, and BLAS threads keep spinning after it).
     with float_errors_raise("element_mass"):
-        for (length, rho_a), (mass_block,), terms in batch_blocks((length, rho_a), (mass,), batch, 3):
+        for (length, rho_a), (mass_block,), terms in batch_blocks((length, rho_a), (mass,), batch, 3, check=check):
             numpy.multiply(length, rho_a, out=terms[0])
             numpy.multiply(terms[0], length, out=terms[1])
             numpy.multiply(terms[1], length, out=terms[2])
@@ -259,14 +259,14 @@ def element_stiffness(EI: ArrayLike, length: ArrayLike) -> numpy.ndarray:
 
     ``batch`` is the broadcast shape of the arguments.
     """
-    (EI, length), batch = broadcast_arguments("element_stiffness", dict(EI=EI, length=length), positive=('EI', 'length'))
+    (EI, length), batch, check = broadcast_for_blocks("element_stiffness", dict(EI=EI, length=length), positive=('EI', 'length'))
     # Outputs
     stiffness = numpy.empty((4, 4) + batch)
     # Monomials of the arguments, a cache-sized block of the batch at a time, then every entry,
     # one by one, as its exact combination of them, straight into the output (no matmul: a
     # product with a few monomials is memory-bound, and BLAS threads keep spinning after it).
     with float_errors_raise("element_stiffness"):
-        for (EI, length), (stiffness_block,), terms in batch_blocks((EI, length), (stiffness,), batch, 3):
+        for (EI, length), (stiffness_block,), terms in batch_blocks((EI, length), (stiffness,), batch, 3, check=check):
             numpy.divide(EI, length, out=terms[0])
             numpy.divide(terms[0], length, out=terms[1])
             numpy.divide(terms[1], length, out=terms[2])
@@ -328,14 +328,14 @@ def tip_mass_matrix(length: ArrayLike, tip_mass: ArrayLike) -> numpy.ndarray:
 
     ``batch`` is the broadcast shape of the arguments.
     """
-    (length, tip_mass), batch = broadcast_arguments("tip_mass_matrix", dict(length=length, tip_mass=tip_mass), positive=('length',), nonnegative=('tip_mass',))
+    (length, tip_mass), batch, check = broadcast_for_blocks("tip_mass_matrix", dict(length=length, tip_mass=tip_mass), positive=('length',), nonnegative=('tip_mass',))
     # Outputs
     mass = numpy.empty((4, 4) + batch)
     # Monomials of the arguments, a cache-sized block of the batch at a time, then every entry,
     # one by one, as its exact combination of them, straight into the output (no matmul: a
     # product with a few monomials is memory-bound, and BLAS threads keep spinning after it).
     with float_errors_raise("tip_mass_matrix"):
-        for (length, tip_mass), (mass_block,), terms in batch_blocks((length, tip_mass), (mass,), batch, 1):
+        for (length, tip_mass), (mass_block,), terms in batch_blocks((length, tip_mass), (mass,), batch, 1, check=check):
             terms[0] = tip_mass
             mass_block[0].fill(0.0)  # mass[0, 0]
             mass_block[1] = mass_block[0]  # mass[0, 1]

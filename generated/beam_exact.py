@@ -56,7 +56,7 @@ Evaluation (emitted code):
 import numpy
 from numpy.typing import ArrayLike
 
-from ._support import batch_blocks, broadcast_arguments
+from ._support import batch_blocks, broadcast_arguments, broadcast_for_blocks
 
 
 __all__ = ['tip_response_series', 'tip_response_scaled', 'frequency_equation']
@@ -87,12 +87,12 @@ def tip_response_series(inertia_ratio: ArrayLike, mass_ratio: ArrayLike, q_im: A
 
     ``batch`` is the broadcast shape of the arguments.
     """
-    (inertia_ratio, mass_ratio, q_im, q_re), batch = broadcast_arguments("tip_response_series", dict(inertia_ratio=inertia_ratio, mass_ratio=mass_ratio, q_im=q_im, q_re=q_re), nonnegative=('inertia_ratio', 'mass_ratio'))
+    (inertia_ratio, mass_ratio, q_im, q_re), batch, check = broadcast_for_blocks("tip_response_series", dict(inertia_ratio=inertia_ratio, mass_ratio=mass_ratio, q_im=q_im, q_re=q_re), nonnegative=('inertia_ratio', 'mass_ratio'))
     # Outputs
     deflection = numpy.empty(() + batch, dtype=complex)
     rotation = numpy.empty(() + batch, dtype=complex)
     # A cache-sized block of the batch at a time: the intermediate terms stay in cache.
-    for (inertia_ratio, mass_ratio, q_im, q_re), (deflection_block, rotation_block), _ in batch_blocks((inertia_ratio, mass_ratio, q_im, q_re), (deflection, rotation), batch, 0, shaped=True):
+    for (inertia_ratio, mass_ratio, q_im, q_re), (deflection_block, rotation_block), _ in batch_blocks((inertia_ratio, mass_ratio, q_im, q_re), (deflection, rotation), batch, 0, shaped=True, check=check):
         # Intermediate terms (common subexpressions)
         t0 = 1j*q_im
         t1 = q_re + t0
@@ -137,12 +137,12 @@ def tip_response_scaled(inertia_ratio: ArrayLike, lam_im: ArrayLike, lam_re: Arr
 
     ``batch`` is the broadcast shape of the arguments.
     """
-    (inertia_ratio, lam_im, lam_re, mass_ratio), batch = broadcast_arguments("tip_response_scaled", dict(inertia_ratio=inertia_ratio, lam_im=lam_im, lam_re=lam_re, mass_ratio=mass_ratio), nonnegative=('inertia_ratio', 'lam_re', 'mass_ratio'))
+    (inertia_ratio, lam_im, lam_re, mass_ratio), batch, check = broadcast_for_blocks("tip_response_scaled", dict(inertia_ratio=inertia_ratio, lam_im=lam_im, lam_re=lam_re, mass_ratio=mass_ratio), nonnegative=('inertia_ratio', 'lam_re', 'mass_ratio'))
     # Outputs
     deflection = numpy.empty(() + batch, dtype=complex)
     rotation = numpy.empty(() + batch, dtype=complex)
     # A cache-sized block of the batch at a time: the intermediate terms stay in cache.
-    for (inertia_ratio, lam_im, lam_re, mass_ratio), (deflection_block, rotation_block), _ in batch_blocks((inertia_ratio, lam_im, lam_re, mass_ratio), (deflection, rotation), batch, 0, shaped=True):
+    for (inertia_ratio, lam_im, lam_re, mass_ratio), (deflection_block, rotation_block), _ in batch_blocks((inertia_ratio, lam_im, lam_re, mass_ratio), (deflection, rotation), batch, 0, shaped=True, check=check):
         # Definitions
         u = numpy.exp(-1j*lam_im - lam_re)
         v = numpy.exp(-1j*(1j*lam_im + lam_re))

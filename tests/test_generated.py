@@ -243,6 +243,34 @@ def test_values_outside_the_derivation_assumptions_raise(bad):
         beam_element.element_mass(np.array([1.0, bad]), 2.0)
 
 
+@pytest.mark.parametrize("bad", [np.nan, -np.inf, -1.0, 0.0])
+@pytest.mark.parametrize("where", ["last block", "broadcast column"])
+def test_values_are_checked_in_every_block(where, bad):
+    # the block-walking functions check larger arguments block by block (in cache, beside the
+    # arithmetic): a bad value in a later block, or in an argument broadcast across the batch,
+    # is refused as one in the first block is, and no array comes back
+    from trilayer.generated import _support
+
+    n = 2 * _support.BLOCK + 7
+    length, rho_a = np.full(n, 1.5), 2.0
+    if where == "last block":
+        length[-3] = bad
+    else:  # (n, 1) against (1, 3): the flattened batch repeats each length 3 times
+        length, rho_a = length[:, None], np.full((1, 3), 2.0)
+        length[n // 2 + 11, 0] = bad
+    with pytest.raises(ValueError, match=rf"element_mass: argument 'length' must be finite and > 0, got {bad!r}"):
+        beam_element.element_mass(length, rho_a)
+    with pytest.raises(ValueError, match=rf"element_stiffness: argument 'length' must be finite and > 0, got {bad!r}"):
+        beam_element.element_stiffness(3.0, length)
+
+
+def test_a_bad_single_value_is_refused_before_any_block():
+    from trilayer.generated import _support
+
+    with pytest.raises(ValueError, match=r"element_mass: argument 'rho_a' must be finite and > 0, got -2.0"):
+        beam_element.element_mass(np.ones(3 * _support.BLOCK), np.array([-2.0]))
+
+
 def test_nonnegative_and_real_arguments_are_checked_by_their_own_rule():
     assert beam_element.tip_mass_matrix(1.0, 0.0)[2, 2] == 0.0  # a zero tip mass is allowed
     with pytest.raises(ValueError, match="'tip_mass' must be finite and >= 0"):
