@@ -4,9 +4,9 @@
 """Provenance of ``generated/``: the sympy that emitted it and what it was emitted from."""
 
 SYMPY_VERSION = '1.14.0'
-DERIVE_SOURCES_SHA256 = '4a3600071411eea6cf8bc5dc57a25d1ea6bc784f11496ef35fba53dc8f769d2d'
+DERIVE_SOURCES_SHA256 = 'ea5eca4cf0d8ea3d5e796e71ca7aa70292f9743ef1d199e6c0ec576e4d4312e4'
 FILES_SHA256 = {'__init__.py': 'e87b5b1c40c8300a8aeaa4a1292a80284290c1c413f386e4e8f8d24cee6bdc14',
- '_support.py': 'f48a9b6e875f29ddd1e12a91b0bb5dd83f439a082ffab667f788cd11f2b46b69',
+ '_support.py': '8f82ace3fcc098d8b4c22682ee3953184aa7c9aa6c2f2627b84deecf62d6bf8b',
  'admittance_series.py': '9394e5a9cc1145e796daa441e8ad0ffe1282a92c32b2427bcd74772cdb7234db',
  'beam_element.py': 'b900bf331b4898c8d6d88e4e76ed42d63b93c1b4bbdc0534017a463cb1ff3571',
  'beam_exact.py': 'd92800f33ee0cc5ae78202b559b2fbe2705272461c74f7e13d7c9b162bbcc927',

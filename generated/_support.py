@@ -31,9 +31,8 @@ def broadcast_arguments(function: str, arguments: Mapping[str, ArrayLike], posit
         If an argument is not finite or has the wrong sign, or the shapes do not broadcast.
     """
     arrays, batch, check = broadcast_for_blocks(function, arguments, positive, nonnegative)
-    for array, (name, expected) in zip(arrays, check.expected):
-        if array.size != 1:  # (single values are checked already)
-            check_values(function, name, array, expected)
+    for i, name, expected in check.deferred:
+        check_values(function, name, arrays[i], expected)
     return arrays, batch
 
 
@@ -41,34 +40,38 @@ def broadcast_for_blocks(function: str, arguments: Mapping[str, ArrayLike], posi
                          nonnegative: tuple[str, ...] = ()
                          ) -> tuple[list[numpy.ndarray], tuple[int, ...], "BlockCheck"]:
     """:func:`broadcast_arguments` for a function that walks :func:`batch_blocks`: the values of
-    an argument with more than one element are checked block by block instead (pass the returned
+    an argument as large as the batch are checked block by block instead (pass the returned
     :class:`BlockCheck` as ``batch_blocks(check=...)``), so that a block of it is read from memory
-    once, for the check and the arithmetic, not once more before; single values are checked here.
+    once, for the check and the arithmetic, not once more before; a single value or an argument
+    broadcast across the batch is checked here, once.
 
     Raises
     ------
     TypeError, ValueError
-        As :func:`broadcast_arguments` (a bad value of a larger argument: from ``batch_blocks``).
+        As :func:`broadcast_arguments` (a bad value of a batch-sized argument: from ``batch_blocks``).
     """
-    arrays, expected = [], []
+    arrays = []
     for name, value in arguments.items():
         array = numpy.asarray(value)
         if array.dtype.kind not in "iuf":
             raise TypeError(f"{function}: argument {name!r} must be a real number or an array of "
                             f"real numbers, got {type(value).__name__} of dtype {array.dtype}")
-        array = array.astype(numpy.float64, copy=False)
-        kind = "finite and > 0" if name in positive else "finite and >= 0" if name in nonnegative else "finite"
-        if array.size == 1:
-            check_values(function, name, array, kind)
-        arrays.append(array)
-        expected.append((name, kind))
+        arrays.append(array.astype(numpy.float64, copy=False))
     try:
         batch = numpy.broadcast_shapes(*(array.shape for array in arrays))
     except ValueError:
         shapes = ", ".join(f"{name} {array.shape}" for name, array in zip(arguments, arrays))
         raise ValueError(f"{function}: argument shapes do not broadcast together: {shapes}; "
                          "the batch axes of all arguments must be broadcast-compatible") from None
-    return arrays, batch, BlockCheck(function, tuple(expected))
+    total, deferred = math.prod(batch), []
+    for i, (name, array) in enumerate(zip(arguments, arrays)):
+        expected = ("finite and > 0" if name in positive else "finite and >= 0" if name in nonnegative
+                    else "finite")
+        if array.size == total > 1:
+            deferred.append((i, name, expected))
+        else:
+            check_values(function, name, array, expected)
+    return arrays, batch, BlockCheck(function, tuple(deferred))
 
 
 def check_values(function: str, name: str, array: numpy.ndarray, expected: str) -> None:
@@ -92,18 +95,18 @@ class BlockCheck:
     ----------
     function : str
         The function's name, for the error.
-    expected : tuple of (str, str)
-        Per argument, its name and what its values must be (see :func:`check_values`).
+    deferred : tuple of (int, str, str)
+        Per batch-sized argument: its position, its name and what its values must be (see
+        :func:`check_values`).
     """
 
-    def __init__(self, function: str, expected: tuple[tuple[str, str], ...]) -> None:
-        self.function, self.expected = function, expected
+    def __init__(self, function: str, deferred: tuple[tuple[int, str, str], ...]) -> None:
+        self.function, self.deferred = function, deferred
 
     def __call__(self, block: Sequence[numpy.ndarray]) -> None:
-        """Check one block of the arguments (a single value, 0-d, was checked already)."""
-        for array, (name, expected) in zip(block, self.expected):
-            if array.ndim:
-                check_values(self.function, name, array, expected)
+        """Check one block of the arguments."""
+        for i, name, expected in self.deferred:
+            check_values(self.function, name, block[i], expected)
 
 
 def batch_blocks(arguments: Sequence[numpy.ndarray], outputs: Sequence[numpy.ndarray], batch: tuple[int, ...],

@@ -246,9 +246,9 @@ def test_values_outside_the_derivation_assumptions_raise(bad):
 @pytest.mark.parametrize("bad", [np.nan, -np.inf, -1.0, 0.0])
 @pytest.mark.parametrize("where", ["last block", "broadcast column"])
 def test_values_are_checked_in_every_block(where, bad):
-    # the block-walking functions check larger arguments block by block (in cache, beside the
-    # arithmetic): a bad value in a later block, or in an argument broadcast across the batch,
-    # is refused as one in the first block is, and no array comes back
+    # the block-walking functions check a batch-sized argument block by block (in cache, beside
+    # the arithmetic) and one broadcast across the batch once, up front: a bad value in a later
+    # block, or in a broadcast column, is refused as one in the first block is
     from trilayer.generated import _support
 
     n = 2 * _support.BLOCK + 7
