@@ -82,6 +82,14 @@ def test_run_succeeds_with_a_progress_line_per_stage(run):
     assert run["stdout"].splitlines()[-1].startswith("trilayer reproduce: wrote ")
 
 
+def test_the_distributed_stage_heartbeat_names_its_progress(run):
+    # the stage runs ~20 s: its heartbeat lines (every 5 s) say how far it is and in which part
+    beats = [line.strip() for line in run["stdout"].splitlines()
+             if line.startswith("    distributed-parameter plant")]
+    for line in beats:
+        assert re.search(r": \d+ % \(.+\) \[\d+ s\]$", line), line
+
+
 def test_every_artefact_exists(run):
     out = run["out"]
     assert all((out / name).is_file() for name in ("report.html", "errata.json", "design.json"))

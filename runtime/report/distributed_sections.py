@@ -7,12 +7,14 @@ the ``"distributed"`` entry to ``design.json``. Its CPU time is measured and sta
 from __future__ import annotations
 
 import math
+import re
 import time
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from trilayer.runtime import progress
 from trilayer.runtime.model import beam_exact, fem, large_deflection
 from trilayer.runtime.model import distributed as dps
 from trilayer.runtime.model.params import Parameters
@@ -51,9 +53,13 @@ def section(report: Report, p: Parameters, control: Any) -> None:
         "Damping is structural, EI (1 + 2 i zeta) with zeta = 0.03: every mode has damping ratio "
         "0.03 at its resonance, but the model is frequency-domain only (non-causal, no state space) "
         "and adds a constant phase lag atan(2 zeta) = 3.4 deg below the first mode.")
+    # how far the stage is, for its heartbeat (fractions: the parts' shares of a measured run)
+    progress.report(0.0, "exact modes")
     _modes(report, p)
+    progress.report(0.0, "FEM vs exact beam")
     _fem(report, p)
     _design(report, p, control)
+    progress.report(0.99, "large deflection")
     _large_deflection(report, p)
     report.text(f"This section took {time.process_time() - t0:.1f} CPU-s.")
 
@@ -112,12 +118,15 @@ def _fem(report: Report, p: Parameters) -> None:
 
 def _design(report: Report, p: Parameters, control: Any) -> None:
     t0 = time.process_time()
+    progress.report(0.01, "QFT design: templates")
     prob = dd.dps_problem(p)
     warm = control.designs["automatic"].controller
-    new = dd.design(prob, warm)
+    progress.report(0.02, "QFT design: bounds")
+    new = dd.design(prob, warm, progress=_design_progress)
     designs = {"paper": control.designs["paper"], "eq11_automatic": control.designs["automatic"], "distributed": new}
     results = {}
-    for name, d in designs.items():
+    for k, (name, d) in enumerate(designs.items()):
+        progress.report((0.69, 0.77, 0.83)[k], f"checking the {name} design on {prob.check.n_members} members")
         v = dd.verify(prob, d.controller)
         checks = dict(v.checks)
         # the step on every check member for the new design, on 200 of them for the others
@@ -173,6 +182,17 @@ def _design(report: Report, p: Parameters, control: Any) -> None:
     doc["comparison"] = {name: {k: {"achieved": v["achieved"], "passed": v["passed"]} for k, v in r.items()}
                          for name, r in results.items()}
     report.update_json("design", {"distributed": doc})
+
+
+def _design_progress(line: str) -> None:
+    """A line of :func:`distributed_design.design` (``"DPS bounds: ..."``, ``"loop shaping round
+    k: ..."``, ``"DPS prefilter: ..."``, each when that part is done) as the stage's progress: the
+    part's name and the stage's fraction (the design spans 2-69 % of a measured stage)."""
+    part = line.split(":")[0]
+    rounds = re.match(r"loop shaping round (\d+)", part)
+    fraction = (0.25 if part.startswith("DPS bounds") else min(0.25 + 0.1 * int(rounds[1]), 0.6) if rounds
+                else 0.69 if "prefilter" in part else None)
+    progress.report(fraction, f"QFT design: {part} done")
 
 
 def _large_deflection(report: Report, p: Parameters) -> None:
