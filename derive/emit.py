@@ -199,7 +199,7 @@ def _signature_and_docstring(fn: Function, blocks: bool = False) -> list[str]:
     domains = "".join(f", {kind}={tuple(a.name for a in fn.arguments if a.domain == kind)!r}"
                       for kind in ("positive", "nonnegative")
                       if any(a.domain == kind for a in fn.arguments))
-    if blocks:  # the values of larger arguments are checked block by block, by batch_blocks
+    if blocks:  # the values of batch-sized arguments are checked block by block, by batch_blocks
         lines.append(f'    ({targets}), batch, check = broadcast_for_blocks("{fn.name}", dict({kwargs}){domains})')
     else:
         lines.append(f'    ({targets}), batch = broadcast_arguments("{fn.name}", dict({kwargs}){domains})')
