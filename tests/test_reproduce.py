@@ -26,7 +26,7 @@ from trilayer.runtime.paper import actuator_control, errata
 from trilayer.runtime.model import params
 from trilayer.runtime.model import convergence
 from trilayer.runtime.paper import tables
-from trilayer.runtime import cli
+from trilayer.runtime import cli, progress
 from trilayer.runtime.report import reproduce
 
 FIGURES = {"fig04_admittance", "fig05_interval_admittance", "fig09_mode_shapes",
@@ -84,8 +84,13 @@ def test_run_succeeds_with_a_progress_line_per_stage(run):
 
 def test_the_distributed_stage_heartbeat_names_its_progress(run):
     # the stage runs ~20 s: its heartbeat lines (every 5 s) say how far it is and in which part
-    beats = [line.strip() for line in run["stdout"].splitlines()
-             if line.startswith("    distributed-parameter plant")]
+    lines = run["stdout"].splitlines()
+    start = next(i for i, line in enumerate(lines) if "] distributed-parameter plant" in line)
+    end = next(i for i in range(start + 1, len(lines)) if lines[i].startswith("trilayer reproduce: "))
+    t = [float(re.search(r"\(t = ([\d.]+) s", lines[i])[1]) for i in (start, end)]
+    beats = [line.strip() for line in lines[start + 1:end] if line.startswith("    distributed-parameter plant")]
+    if t[1] - t[0] > 2 * progress.DEFAULT_INTERVAL:  # long enough for a heartbeat line
+        assert beats, lines[start:end + 1]
     for line in beats:
         assert re.search(r": \d+ % \(.+\) \[\d+ s\]$", line), line
 
