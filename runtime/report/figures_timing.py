@@ -110,7 +110,8 @@ def render_figures(inputs: Mapping[str, Any], dpi: int = REPORT_DPI) -> dict[str
     """CPU seconds (:func:`time.process_time`) to build each figure and write it as PNG.
 
     The PNG is written as :meth:`Report.figure` writes it (:func:`~trilayer.runtime.report.html.figure_png`)
-    into memory. The inputs are frozen out of the garbage collector's generations while the
+    into memory, starting with no string kept by the report's canvas
+    (:func:`~trilayer.runtime.report.canvas.forget_strings`), as in a fresh ``reproduce`` run. The inputs are frozen out of the garbage collector's generations while the
     figures are drawn (``gc.freeze``), as ``trilayer reproduce`` freezes the results of its
     earlier stages at every stage boundary.
 
@@ -126,9 +127,11 @@ def render_figures(inputs: Mapping[str, Any], dpi: int = REPORT_DPI) -> dict[str
     dict of str to float
         Per figure name; ``sum(...)`` is the total.
     """
+    from trilayer.runtime.report.canvas import forget_strings
     from trilayer.runtime.report.html import figure_png
 
     seconds = {}
+    forget_strings()
     gc.freeze()
     try:
         for name, build in figure_builders(inputs).items():
