@@ -75,9 +75,10 @@ def nichols_boundary(phase_deg: np.ndarray, mag_db: np.ndarray, alpha: float | N
         if loop.size >= 3:
             path = Path(uniq[loop])
             inside = path.contains_points(uniq, radius=1e-9) | path.contains_points(uniq, radius=-1e-9)
-            on_loop = np.zeros(uniq.shape[0], bool)
-            on_loop[loop] = True
-            if np.all(inside | on_loop | _near_path(uniq, uniq[loop], 1e-9)):
+            outside = ~inside
+            outside[loop] = False
+            # (only the points neither inside nor on a vertex need the distance to every edge)
+            if not np.any(outside) or np.all(_near_path(uniq[outside], uniq[loop], 1e-9)):
                 return first[loop]
     return first[hull_loop]
 
@@ -115,11 +116,9 @@ def _alpha_loop(simplices: np.ndarray, keep: np.ndarray, pts: np.ndarray) -> np.
     key = key[:, 0].astype(np.int64) * pts.shape[0] + key[:, 1]  # one integer per undirected edge
     _, inv, counts = np.unique(key, return_inverse=True, return_counts=True)  # (1-D: 5x np.unique(axis=0))
     boundary = edges[counts[inv.ravel()] == 1]
-    nxt: dict[int, int] = {}
-    for u, v in boundary:
-        if u in nxt:  # a vertex where two loops touch: not a simple boundary
-            return np.array([], int)
-        nxt[int(u)] = int(v)
+    if np.unique(boundary[:, 0]).size < boundary.shape[0]:  # a vertex where two loops touch: not simple
+        return np.array([], int)
+    nxt = dict(boundary.tolist())  # (Python ints: the walk below is a chain of dict lookups)
     loops, seen = [], set()
     for start in nxt:
         if start in seen:
@@ -134,8 +133,7 @@ def _alpha_loop(simplices: np.ndarray, keep: np.ndarray, pts: np.ndarray) -> np.
         loops.append(np.array(loop))
     if len(loops) != 1:
         # holes are allowed: keep the loop with the largest signed area (outer, counter-clockwise)
-        areas = [_signed_area(pts[lp]) for lp in loops]
-        best = int(np.argmax(areas))
+        best = int(np.argmax(_signed_areas(pts, loops)))
         others_inside = all(
             Path(pts[loops[best]]).contains_points(pts[lp[:1]])[0] for i, lp in enumerate(loops) if i != best
         )
@@ -145,6 +143,12 @@ def _alpha_loop(simplices: np.ndarray, keep: np.ndarray, pts: np.ndarray) -> np.
     return loops[0]
 
 
-def _signed_area(poly: np.ndarray) -> float:
-    x, y = poly[:, 0], poly[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+def _signed_areas(pts: np.ndarray, loops: list[np.ndarray]) -> np.ndarray:
+    """Signed area of each closed loop of ``pts`` (shoelace; counter-clockwise positive)."""
+    index = np.concatenate(loops)
+    ends = np.cumsum([lp.size for lp in loops])
+    starts = ends - np.array([lp.size for lp in loops])
+    after = np.arange(1, index.size + 1)
+    after[ends - 1] = starts  # each loop's last vertex is followed by its first
+    x, y = pts[index, 0], pts[index, 1]
+    return 0.5 * np.add.reduceat(x * y[after] - x[after] * y, starts)
