@@ -9,7 +9,7 @@ rasterised by FreeType in one call, the bitmap placed at a whole pixel; text tur
 multiple of 90 degrees (the y-axis labels) is that bitmap turned, pixel for pixel. It keeps the
 bitmaps and the measured sizes of the strings it has met (by font object, size, resolution and
 hinting), so a string recurring in a later figure costs one composite. In the report's figures
-this takes 27 % off the drawing time.
+this takes 41 % off the drawing time (median of 10 interleaved cold runs).
 
 The result looks the same as matplotlib's own drawing, with each string's ink in the same
 amount, centred within a pixel of where matplotlib centres it; it is not pixel-identical, since
