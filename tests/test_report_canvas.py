@@ -79,6 +79,20 @@ def test_one_pass_strings_have_matplotlibs_ink_amount_centre_and_extent(s, angle
         assert np.abs(got[3] - ref[3]).max() <= 1, (s, angle, ha, got[3], ref[3])
 
 
+@pytest.mark.parametrize("antialiased", [True, False])
+def test_a_quarter_turn_moves_the_ink_without_changing_it(antialiased):
+    """A turned string is its unturned bitmap turned: the same ink, pixel for pixel (matplotlib's
+    own rotated monochrome text differs from its unrotated text by some 15 %)."""
+    if not rc.one_pass_text():
+        pytest.skip(f"matplotlib {matplotlib.__version__}: not the checked series {rc.CHECKED_MATPLOTLIB}")
+    inks = [_ink(_draw(rc.ReportCanvas, [{"s": "mono 0.5 gj", "rotation": a, "antialiased": antialiased}]))
+            for a in (0, 90, 180, 270)]
+    levels = np.unique(inks[0])
+    assert levels.size == 2 if not antialiased else levels.size > 2
+    flat = [np.sort(i[i > 0]) for i in inks]
+    assert all(np.array_equal(flat[0], f) for f in flat[1:])
+
+
 @pytest.mark.parametrize("dpi", [50, 110, 300])
 def test_one_pass_geometry_holds_at_other_sizes_and_resolutions(dpi):
     for fontsize in (6, 14):

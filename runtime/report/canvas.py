@@ -36,7 +36,7 @@ __all__ = ["ReportCanvas", "ReportRenderer", "CHECKED_MATPLOTLIB", "one_pass_tex
 
 #: The matplotlib series (major, minor) whose private text API the one-pass drawing was checked on.
 CHECKED_MATPLOTLIB = (3, 11)
-#: How many strings' bitmaps (and, separately, sizes) are kept: a report needs a few hundred.
+#: How many strings (bitmap and size) are kept: a report's figures have a few hundred.
 KEPT_STRINGS = 4096
 
 
