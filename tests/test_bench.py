@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from trilayer.runtime import bench, cli
+from trilayer.runtime.bench import core as bench_core
 
 #: Largest accepted ``agreement`` per case, as the project states it.
 STATED_TOLERANCE = {
@@ -78,12 +79,15 @@ def test_json_has_exactly_the_schema(quick_run):
             if record[path] is None:
                 assert record[ratio] is None, record
                 continue
-            assert set(record[path]) == {"cpu_s", "wall_s"}
-            assert all(isinstance(v, float) and math.isfinite(v) and v > 0 for v in record[path].values())
+            assert set(record[path]) == {"cpu_s", "wall_s", "runs"}
+            runs = record[path]["runs"]
+            assert runs is None or (isinstance(runs, int) and runs >= 1), record
+            assert all(isinstance(record[path][k], float) and math.isfinite(record[path][k]) and record[path][k] > 0
+                       for k in ("cpu_s", "wall_s"))
             assert record[ratio] == pytest.approx(record[path]["cpu_s"] / record["package"]["cpu_s"])
         assert isinstance(record["others"], dict), record
         for timing in record["others"].values():
-            assert set(timing) == {"cpu_s", "wall_s"} and all(v > 0 for v in timing.values()), record
+            assert set(timing) == {"cpu_s", "wall_s", "runs"} and timing["cpu_s"] > 0 and timing["wall_s"] > 0, record
     by_name = {r["name"]: r for r in document["cases"]}
     # every case but the derive budget has the best plain code and the naive peer beside it
     # (budget cases: the derive wall time and the QFT gallery designs, which have no peer)
@@ -107,6 +111,29 @@ def test_agreement_is_within_the_stated_tolerance(quick_run):
 
 def test_every_registered_case_has_a_stated_tolerance():
     assert {case.name for case in bench.CASES} <= set(STATED_TOLERANCE)
+
+
+def test_side_by_side_rotates_the_order_and_extends_only_a_fast_case_when_asked():
+    order = []
+    paths = {name: (lambda name=name: order.append(name) or name) for name in "abc"}
+    side = bench_core.measure_side_by_side(paths, 3)
+    assert order == list("abc" "bca" "cab")  # no path always first
+    assert {name: (t.runs, result) for name, (t, result) in side.items()} == {n: (3, n) for n in "abc"}
+    order.clear()
+    side = bench_core.measure_side_by_side(paths, 3, extend=True)  # microseconds a call: every round allowed
+    assert len(order) == 3 * bench_core.MAX_ROUNDS and all(t.runs == bench_core.MAX_ROUNDS for t, _ in side.values())
+
+    def slow():
+        sum(range(3_000_000))  # tens of ms: MIN_CPU_S reached well before MAX_ROUNDS
+    runs = bench_core.measure_side_by_side({"slow": slow}, 2, extend=True)["slow"][0].runs
+    assert 2 <= runs < bench_core.MAX_ROUNDS
+
+
+def test_bench_help_states_the_extension_rule_of_the_code(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["bench", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"{bench_core.MIN_CPU_S:g} CPU-s" in text and f"at most {bench_core.MAX_ROUNDS} runs" in text
 
 
 def test_measure_takes_medians_and_returns_the_last_result():
@@ -141,7 +168,8 @@ def test_write_json_replaces_the_file_whole(tmp_path):
         "machine": {"cpu_count": 1},
         "cases": [{"name": "x", "unit": "thing", "work": 10.0, "agreement": 0.0,
                    "best_agreement": None, "tolerance": 0.0,
-                   "package": {"cpu_s": 1.0, "wall_s": 1.5}, "best": {"cpu_s": 2.0, "wall_s": 2.5},
+                   "package": {"cpu_s": 1.0, "wall_s": 1.5, "runs": None},
+                   "best": {"cpu_s": 2.0, "wall_s": 2.5, "runs": None},
                    "naive": None, "floor": None, "vs_best": 2.0, "vs_naive": None,
                    "budget_s": None, "others": {}}]}
     assert [p.name for p in tmp_path.iterdir()] == ["out.json"]  # no temporary left behind

@@ -55,7 +55,7 @@ def _case_family_response(quick: bool, repeats: int) -> CaseResult:
         return out
 
     side = measure_side_by_side({"package": package, "best": best, "floor": lambda: plain.modal_arithmetic_floor(
-        n_members, beam.omega.shape[0], omega)}, repeats)
+        n_members, beam.omega.shape[0], omega)}, repeats, extend=not quick)
     (package_t, P), (best_t, P_best), (floor_t, _) = side["package"], side["best"], side["floor"]
     naive_t, P_ref = measure(naive, max(1, repeats // 2))
     scaling = []
@@ -108,7 +108,7 @@ def _case_element_matrices(quick: bool, repeats: int) -> CaseResult:
     side = measure_side_by_side({
         "package": package, "best": lambda: plain.element_matrices(EI, rho_a, length, check=True),
         "unchecked": lambda: plain.element_matrices(EI, rho_a, length),
-        "naive": naive, "floor": lambda: plain.write_floor(n)}, repeats)
+        "naive": naive, "floor": lambda: plain.write_floor(n)}, repeats, extend=not quick)
     (package_t, (M, K)), (best_t, (M_best, K_best)) = side["package"], side["best"]
     (naive_t, (M_ref, K_ref)), (floor_t, _) = side["naive"], side["floor"]
     return CaseResult(
@@ -216,7 +216,7 @@ def _case_fem_eigen(quick: bool, repeats: int) -> CaseResult:
         return numpy.sqrt(out) / (2 * numpy.pi)
 
     side = measure_side_by_side({"package": package, "best": lambda: plain.tip_mass_eigen(K, M0, tip, tip_mass),
-                                 "naive": naive}, repeats)
+                                 "naive": naive}, repeats, extend=not quick)
     (package_t, f), (best_t, (f_best, _)), (naive_t, f_ref) = side["package"], side["best"], side["naive"]
     return CaseResult(
         name="fem_eigen", work=n, unit="tip mass (12 eigenpairs, 6 elements)",

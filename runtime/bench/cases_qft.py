@@ -108,7 +108,7 @@ def _case_bounds(quick: bool, repeats: int) -> CaseResult:
         return [_brute_force_allowed(template[:, k], nominal[k], spec, weight, phases, mag_db)
                 for k in subset for spec, weight in _BOUND_SPECS]
 
-    side = measure_side_by_side({"package": package, "best": best}, repeats)
+    side = measure_side_by_side({"package": package, "best": best}, repeats, extend=not quick)
     (package_t, result), (best_t, result_best) = side["package"], side["best"]
     naive_t, brute = measure(naive, max(1, repeats // 2))
     n_specs = len(_BOUND_SPECS)
@@ -153,7 +153,7 @@ def _case_tracking(quick: bool, repeats: int) -> CaseResult:
     def best() -> list:
         return plain.tracking_every_pair(template, 1.0 + 0j, delta, phases)
 
-    side = measure_side_by_side({"package": package, "best": best}, max(1, repeats // 2))
+    side = measure_side_by_side({"package": package, "best": best}, max(1, repeats // 2), extend=not quick)
     (package_t, allowed), (best_t, forbidden) = side["package"], side["best"]
 
     def disagreement() -> float:
@@ -218,7 +218,7 @@ def _case_simulation(quick: bool, repeats: int) -> CaseResult:
             out[i] = control.forced_response(loop, T=t, U=numpy.ones_like(t)).outputs
         return out
 
-    side = measure_side_by_side({"package": package, "best": best}, repeats)
+    side = measure_side_by_side({"package": package, "best": best}, repeats, extend=not quick)
     (package_t, y), (best_t, y_best) = side["package"], side["best"]
     naive_t, y_ref = measure(naive, max(1, repeats // 2))
     scale = numpy.max(numpy.abs(y_ref))
@@ -268,7 +268,7 @@ def _case_simulation_paper(quick: bool, repeats: int) -> CaseResult:
             out[row] = control.forced_response(member, T=t, U=numpy.ones_like(t)).outputs
         return out
 
-    side = measure_side_by_side({"package": package, "best": best}, repeats)
+    side = measure_side_by_side({"package": package, "best": best}, repeats, extend=not quick)
     (package_t, y), (best_t, y_best) = side["package"], side["best"]
     naive_t, y_ref = measure(naive, max(1, repeats // 2))
     scale = numpy.max(numpy.abs(y_ref))
@@ -344,7 +344,7 @@ def _case_verify(quick: bool, repeats: int) -> CaseResult:
                 worst[label] = max(worst.get(label, 0.0), value)
         return worst["robust_stability"]
 
-    side = measure_side_by_side({"package": package, "best": best}, repeats)
+    side = measure_side_by_side({"package": package, "best": best}, repeats, extend=not quick)
     (pkg_t, pkg_worst), (best_t, best_worst) = side["package"], side["best"]
     naive_t, ref = measure(naive, 1)
     ref_pkg = verify.check_chunk(problem, 0, n_ref, n_ref).worst["robust_stability"][0]

@@ -35,7 +35,7 @@ import numpy
 from trilayer.runtime import atomic
 
 __all__ = ["Timing", "CaseResult", "Case", "measure", "measure_side_by_side", "peak_memory", "max_rel", "machine",
-           "format_result", "write_json", "run_cases", "main"]
+           "format_result", "write_json", "run_cases", "main", "MIN_CPU_S"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,18 +48,22 @@ class Timing:
         median CPU time (``time.process_time``), s.
     wall_s : float
         median wall time (``time.perf_counter``), s.
+    runs : int or None
+        how many timed runs the medians are of (None: one measurement made otherwise, e.g. a
+        subprocess).
     """
 
     cpu_s: float
     wall_s: float
+    runs: int | None = None
 
     def scaled(self, factor: float) -> Timing:
         """The same timing extrapolated by ``factor`` (a subset run scaled to the whole work)."""
-        return Timing(self.cpu_s * factor, self.wall_s * factor)
+        return Timing(self.cpu_s * factor, self.wall_s * factor, self.runs)
 
-    def as_json(self) -> dict[str, float]:
-        """``{"cpu_s": ..., "wall_s": ...}``."""
-        return {"cpu_s": self.cpu_s, "wall_s": self.wall_s}
+    def as_json(self) -> dict[str, float | int | None]:
+        """``{"cpu_s": ..., "wall_s": ..., "runs": ...}``."""
+        return {"cpu_s": self.cpu_s, "wall_s": self.wall_s, "runs": self.runs}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -173,6 +177,14 @@ class Case:
     run: Callable[[bool, int], CaseResult]
 
 
+#: A full run keeps timing a fast case until each of its paths has this much CPU time in all...
+MIN_CPU_S = 0.5
+#: ... in at most this many interleaved rounds ...
+MAX_ROUNDS = 41
+#: ... and while the case's rounds have taken less than this much CPU time in all.
+ROUNDS_BUDGET_S = 15.0
+
+
 def measure(fn: Callable[[], Any], repeats: int) -> tuple[Timing, Any]:
     """Median CPU and wall time of ``repeats`` calls of ``fn``, and the last result.
 
@@ -189,49 +201,54 @@ def measure(fn: Callable[[], Any], repeats: int) -> tuple[Timing, Any]:
     result : object
         what the last call returned.
     """
-    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
-        raise ValueError(f"repeats must be an integer >= 1, got {repeats!r}")
-    cpu, wall, result = [], [], None
-    for _ in range(repeats):
-        c0, w0 = time.process_time(), time.perf_counter()
-        result = fn()
-        cpu.append(time.process_time() - c0)
-        wall.append(time.perf_counter() - w0)
-    return Timing(statistics.median(cpu), statistics.median(wall)), result
+    return measure_side_by_side({"fn": fn}, repeats)["fn"]
 
 
-def measure_side_by_side(paths: dict[str, Callable[[], Any]],
-                         repeats: int) -> dict[str, tuple[Timing, Any]]:
-    """:func:`measure` for several paths, their runs interleaved (A B C A B C ...).
+def measure_side_by_side(paths: dict[str, Callable[[], Any]], repeats: int,
+                         extend: bool = False) -> dict[str, tuple[Timing, Any]]:
+    """:func:`measure` for several paths, their runs interleaved (A B C, B C A, C A B, ...).
 
     On a shared machine the load drifts; interleaving exposes every path to the same drift, so
-    their ratio holds where separate blocks of runs would not.
+    their ratio holds where separate blocks of runs would not, and rotating the order puts no
+    path always first (after the previous case, or after the slowest path). With ``extend``, a
+    fast case gets more rounds than ``repeats``: while some path has less than
+    :data:`MIN_CPU_S` of CPU time in all, up to :data:`MAX_ROUNDS` rounds and
+    :data:`ROUNDS_BUDGET_S` CPU-s (five runs of a 20 ms path are at the mercy of a few
+    milliseconds of noise).
 
     Parameters
     ----------
     paths : dict of str to callable
         the works to compare, without arguments.
     repeats : int
-        timed calls of each, >= 1.
+        timed calls of each, >= 1 (at least).
+    extend : bool
+        add rounds to a fast case (``trilayer bench`` does, except with ``--quick``); else
+        exactly ``repeats`` rounds.
 
     Returns
     -------
     dict of str to (Timing, object)
-        each path's median timing and its last result.
+        each path's median timing (with its number of runs) and its last result.
     """
     if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats must be an integer >= 1, got {repeats!r}")
-    cpu = {name: [] for name in paths}
-    wall = {name: [] for name in paths}
+    names = list(paths)
+    cpu = {name: [] for name in names}
+    wall = {name: [] for name in names}
     results: dict[str, Any] = {}
-    for _ in range(repeats):
-        for name, fn in paths.items():
+    rounds = 0
+    while rounds < repeats or (extend and rounds < MAX_ROUNDS and sum(map(sum, cpu.values())) < ROUNDS_BUDGET_S
+                               and min(map(sum, cpu.values())) < MIN_CPU_S):
+        k = rounds % len(names)
+        for name in names[k:] + names[:k]:
             c0, w0 = time.process_time(), time.perf_counter()
-            results[name] = fn()
+            results[name] = paths[name]()
             cpu[name].append(time.process_time() - c0)
             wall[name].append(time.perf_counter() - w0)
-    return {name: (Timing(statistics.median(cpu[name]), statistics.median(wall[name])), results[name])
-            for name in paths}
+        rounds += 1
+    return {name: (Timing(statistics.median(cpu[name]), statistics.median(wall[name]), rounds), results[name])
+            for name in names}
 
 
 def peak_memory(fn: Callable[[], Any]) -> int:
@@ -317,11 +334,12 @@ def format_result(result: CaseResult) -> str:
     -------
     str
     """
-    lines = [f"  {'':<11} {'CPU':>10} {'wall':>10}   throughput (CPU)"]
+    lines = [f"  {'':<11} {'CPU':>10} {'wall':>10} {'runs':>5}   throughput (CPU)"]
     for label, timing in (("package", result.package), ("best plain", result.best),
                           ("naive", result.naive), ("floor", result.floor), *result.others):
         if timing is not None:
-            lines.append(f"  {label:<11} {_seconds(timing.cpu_s):>10} {_seconds(timing.wall_s):>10}   "
+            runs = "" if timing.runs is None else str(timing.runs)
+            lines.append(f"  {label:<11} {_seconds(timing.cpu_s):>10} {_seconds(timing.wall_s):>10} {runs:>5}   "
                          f"{result.work / max(timing.cpu_s, 1e-12):.4g} {result.unit}/s")
     if result.budget_s is not None:
         lines.append(f"  {'budget':<11} {_seconds(result.budget_s):>21} ({result.budget_clock})")
@@ -459,8 +477,9 @@ def main(args: argparse.Namespace, cases: Sequence[Case]) -> int:
     blas = ", ".join(f"{b['internal_api']} {b['version']} ({b['num_threads']} threads)"
                      for b in info["blas"]) or "none found"
     print(f"trilayer bench on {info['platform']}, {info['cpu_count']} CPU(s), BLAS: {blas}, load "
-          f"average {info['load_average_1min']:.2f}; median of {args.repeats or (3 if args.quick else 5)} "
-          "runs, ratios of CPU time", flush=True)
+          f"average {info['load_average_1min']:.2f}; medians of at least {args.repeats or (3 if args.quick else 5)} "
+          f"interleaved runs{'' if args.quick else f' (a fast case more, until each path has {MIN_CPU_S:g} CPU-s)'}, "
+          "ratios of CPU time", flush=True)
     results = run_cases(cases, quick=args.quick, repeats=args.repeats, names=args.case,
                         out=lambda line: print(line, flush=True))
     try:
