@@ -153,8 +153,9 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--case", action="append", metavar="NAME",
                         help="run only this case (repeatable; unknown names are listed)")
     parser.add_argument("--repeats", type=_positive_int, default=None, metavar="K",
-                        help="timed runs per path at least, median reported (default 5; 3 with --quick); "
-                             "a full run times a fast case until each path has 0.5 CPU-s (at most 41 runs)")
+                        help="timed runs per path, median reported (default 5; 3 with --quick); a full run "
+                             "times a fast case further, until each path has 0.5 CPU-s (up to 41 runs "
+                             "and 15 CPU-s for the case)")
     parser.add_argument("--profile", action="store_true",
                         help="instead: profile one `trilayer reproduce` into a temporary folder "
                              "and print the top of cProfile, sorted by cumulative time")

@@ -10,6 +10,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -123,17 +124,22 @@ def test_side_by_side_rotates_the_order_and_extends_only_a_fast_case_when_asked(
     side = bench_core.measure_side_by_side(paths, 3, extend=True)  # microseconds a call: every round allowed
     assert len(order) == 3 * bench_core.MAX_ROUNDS and all(t.runs == bench_core.MAX_ROUNDS for t, _ in side.values())
 
-    def slow():
-        sum(range(3_000_000))  # tens of ms: MIN_CPU_S reached well before MAX_ROUNDS
+    def slow():  # 60 ms of CPU a call on any machine: MIN_CPU_S after about 9 rounds
+        start = time.process_time()
+        while time.process_time() - start < 0.06:
+            pass
     runs = bench_core.measure_side_by_side({"slow": slow}, 2, extend=True)["slow"][0].runs
     assert 2 <= runs < bench_core.MAX_ROUNDS
+    with pytest.raises(ValueError, match="paths"):
+        bench_core.measure_side_by_side({}, 3)
 
 
 def test_bench_help_states_the_extension_rule_of_the_code(capsys):
     with pytest.raises(SystemExit):
         cli.main(["bench", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert f"{bench_core.MIN_CPU_S:g} CPU-s" in text and f"at most {bench_core.MAX_ROUNDS} runs" in text
+    assert f"{bench_core.MIN_CPU_S:g} CPU-s (up to {bench_core.MAX_ROUNDS} runs and " \
+        f"{bench_core.ROUNDS_BUDGET_S:g} CPU-s for the case)" in text
 
 
 def test_measure_takes_medians_and_returns_the_last_result():

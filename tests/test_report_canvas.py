@@ -32,6 +32,18 @@ def _draw(cls, texts, dpi=110, size=(4.5, 4.5)):
     return np.asarray(canvas.buffer_rgba()).copy()
 
 
+def _render(fig, cls):
+    canvas = cls(fig)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba()).copy()
+
+
+def _text_figure(s):
+    fig = Figure(figsize=(3.0, 1.0), dpi=110)
+    fig.text(0.1, 0.5, s)
+    return fig
+
+
 def _ink(rgba):
     return 255.0 - rgba[..., :3].mean(axis=-1)
 
@@ -132,6 +144,37 @@ def test_a_reused_string_is_drawn_as_a_fresh_one_in_its_own_colour_size_and_font
     sans = _draw(rc.ReportCanvas, [{"s": "reused 0.5", "fontsize": 10}])
     assert not np.array_equal(serif, sans)
     assert np.abs(_geometry(_ink(serif))[3] - _geometry(_ink(serif_ref))[3]).max() <= 1
+
+
+@pytest.mark.parametrize("where", [(0.5, 0.5), (0.3137, 0.6211), (0.4519, 0.2843), (0.7071, 0.5555)])
+def test_one_pass_ink_stays_within_a_pixel_and_a_half_at_other_subpixel_positions(where):
+    """Whole-pixel placement against matplotlib's subpixel one, away from the figure centre."""
+    for angle in (0, 90):
+        kw = {"x": where[0], "y": where[1], "s": "tip displacement y (mm)", "rotation": angle, "ha": "center",
+              "va": "center", "fontsize": 9}
+        fig_ref, fig = Figure(figsize=(4.5, 4.5), dpi=110), Figure(figsize=(4.5, 4.5), dpi=110)
+        fig_ref.text(**kw)
+        fig.text(**kw)
+        ref, got = (_geometry(_ink(_render(f, cls))) for f, cls in ((fig_ref, FigureCanvasAgg), (fig, rc.ReportCanvas)))
+        assert got[0] == pytest.approx(ref[0], rel=0.01)
+        assert abs(got[1] - ref[1]) <= 1.5 and abs(got[2] - ref[2]) <= 1.5, (where, angle, got[1:3], ref[1:3])
+
+
+def test_kept_strings_follow_the_hinting_setting():
+    """The same string measured and drawn under two hinting settings in one process (no cache
+    cleared between them) is matplotlib's under each."""
+    prop = FontProperties(size=10)
+    ours = rc.ReportRenderer(200, 200, 110)
+    seen = set()
+    for hinting in ("no_hinting", "default", "no_hinting"):
+        with matplotlib.rc_context({"text.hinting": hinting}):
+            got = ours.get_text_width_height_descent("Waveform 0.5", prop, False)
+            assert got == RendererAgg(200, 200, 110).get_text_width_height_descent("Waveform 0.5", prop, False)
+            seen.add(got)
+            ink = _ink(_render(_text_figure("Waveform 0.5"), rc.ReportCanvas))
+            ref = _ink(_render(_text_figure("Waveform 0.5"), FigureCanvasAgg))
+            assert _geometry(ink)[0] == pytest.approx(_geometry(ref)[0], rel=0.01), hinting
+    assert len(seen) == 2  # the two settings measure differently: the key must tell them apart
 
 
 def test_kept_sizes_equal_matplotlibs_measurement():

@@ -233,6 +233,8 @@ def measure_side_by_side(paths: dict[str, Callable[[], Any]], repeats: int,
     """
     if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats must be an integer >= 1, got {repeats!r}")
+    if not paths:
+        raise ValueError("paths must name at least one path to time")
     names = list(paths)
     cpu = {name: [] for name in names}
     wall = {name: [] for name in names}
@@ -477,9 +479,9 @@ def main(args: argparse.Namespace, cases: Sequence[Case]) -> int:
     blas = ", ".join(f"{b['internal_api']} {b['version']} ({b['num_threads']} threads)"
                      for b in info["blas"]) or "none found"
     print(f"trilayer bench on {info['platform']}, {info['cpu_count']} CPU(s), BLAS: {blas}, load "
-          f"average {info['load_average_1min']:.2f}; medians of at least {args.repeats or (3 if args.quick else 5)} "
-          f"interleaved runs{'' if args.quick else f' (a fast case more, until each path has {MIN_CPU_S:g} CPU-s)'}, "
-          "ratios of CPU time", flush=True)
+          f"average {info['load_average_1min']:.2f}; medians of interleaved runs ({args.repeats or (3 if args.quick else 5)} "
+          f"by default{'' if args.quick else f'; a fast case more, until each path has {MIN_CPU_S:g} CPU-s'}; "
+          "the runs column gives each path's count), ratios of CPU time", flush=True)
     results = run_cases(cases, quick=args.quick, repeats=args.repeats, names=args.case,
                         out=lambda line: print(line, flush=True))
     try:

@@ -12,8 +12,9 @@ hinting), so a string recurring in a later figure costs one composite. In the re
 this takes 41 % off the drawing time (median of 10 interleaved cold runs).
 
 The result looks the same as matplotlib's own drawing, with each string's ink in the same
-amount, centred within a pixel of where matplotlib centres it; it is not pixel-identical, since
-3.11 places each glyph at a subpixel position. The measured sizes are matplotlib's, exactly.
+amount, centred within about a pixel of where matplotlib centres it (whole-pixel placement:
+up to 1.05 px in the tests, 1.4 px at worst at other subpixel positions); it is not
+pixel-identical, since 3.11 places each glyph at a subpixel position. The measured sizes are matplotlib's, exactly.
 This relies on matplotlib's private ``RendererAgg._prepare_font`` and
 ``_renderer.draw_text_image``, so it is used only on the matplotlib series it was checked
 against (:data:`CHECKED_MATPLOTLIB`, compared with matplotlib's drawing in
@@ -26,6 +27,7 @@ multiples of 90 degrees (agg would resample the turned bitmap).
 from __future__ import annotations
 
 import functools
+import os
 from typing import Any
 
 import matplotlib
@@ -47,7 +49,8 @@ def one_pass_text() -> bool:
 
 
 def forget_strings() -> None:
-    """Drop the kept strings (so that a timed run starts as a fresh process does)."""
+    """Drop the kept strings (a timed run then lays out every string again; matplotlib's own
+    font caches stay as they are)."""
     _line.cache_clear()
 
 
@@ -64,10 +67,15 @@ def _line(font: Any, s: str, size: float, dpi: float, flags: Any, antialiased: b
     font.set_text(s, 0.0, flags=flags)
     w, h = font.get_width_height()
     font.draw_glyphs_to_bitmap(antialiased=antialiased)
-    image = np.array(font.get_image())  # a copy: the font's buffer is reused by its next string
+    # A copy: the font's buffer is reused by its next string. (Left writeable: draw_text_image
+    # refuses read-only arrays; nothing writes to it.)
+    image = np.array(font.get_image())
     xo, yo = font.get_bitmap_offset()
     return image, w / 64.0, h / 64.0, font.get_descent() / 64.0, xo / 64.0, yo / 64.0
 
+
+# A forked child gets new font objects from matplotlib: the kept strings would never match again.
+os.register_at_fork(after_in_child=forget_strings)
 
 #: (cos, sin) of 0, 1, 2 and 3 quarter turns.
 _QUARTER_TURNS = ((1, 0), (0, 1), (-1, 0), (0, -1))

@@ -111,7 +111,8 @@ def render_figures(inputs: Mapping[str, Any], dpi: int = REPORT_DPI) -> dict[str
 
     The PNG is written as :meth:`Report.figure` writes it (:func:`~trilayer.runtime.report.html.figure_png`)
     into memory, starting with no string kept by the report's canvas
-    (:func:`~trilayer.runtime.report.canvas.forget_strings`), as in a fresh ``reproduce`` run. The inputs are frozen out of the garbage collector's generations while the
+    (:func:`~trilayer.runtime.report.canvas.forget_strings`), as in a ``reproduce`` run
+    (matplotlib's own font caches are warm after the first run). The inputs are frozen out of the garbage collector's generations while the
     figures are drawn (``gc.freeze``), as ``trilayer reproduce`` freezes the results of its
     earlier stages at every stage boundary.
 
