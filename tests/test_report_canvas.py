@@ -73,7 +73,7 @@ def test_this_matplotlib_draws_plain_text_in_one_pass(monkeypatch):
                                                                                       stock(self, gc, x, y, s, *a, **k)))
     _draw(rc.ReportCanvas, [{"s": "abc"}, {"s": "abc", "rotation": 90}, {"s": "$x$"}, {"s": "abc", "rotation": 10}])
     assert handed_back == ["$x$", "abc"]
-    assert rc._line.cache_info().misses == 1  # measured and drawn twice, laid out once
+    assert rc._kept_line.cache_info().misses == 1  # measured and drawn twice, laid out once
 
 
 @pytest.mark.parametrize("angle", [0, 90, 180, 270, -90, 450])

@@ -35,7 +35,8 @@ import numpy
 from trilayer.runtime import atomic
 
 __all__ = ["Timing", "CaseResult", "Case", "measure", "measure_side_by_side", "peak_memory", "max_rel", "machine",
-           "format_result", "write_json", "run_cases", "main", "MIN_CPU_S"]
+           "format_result", "write_json", "run_cases", "main", "MIN_CPU_S", "MAX_ROUNDS",
+           "ROUNDS_BUDGET_S"]
 
 
 @dataclasses.dataclass(frozen=True)

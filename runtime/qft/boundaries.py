@@ -146,8 +146,9 @@ def _alpha_loop(simplices: np.ndarray, keep: np.ndarray, pts: np.ndarray) -> np.
 def _signed_areas(pts: np.ndarray, loops: list[np.ndarray]) -> np.ndarray:
     """Signed area of each closed loop of ``pts`` (shoelace; counter-clockwise positive)."""
     index = np.concatenate(loops)
-    ends = np.cumsum([lp.size for lp in loops])
-    starts = ends - np.array([lp.size for lp in loops])
+    sizes = np.array([lp.size for lp in loops])
+    ends = np.cumsum(sizes)
+    starts = ends - sizes
     after = np.arange(1, index.size + 1)
     after[ends - 1] = starts  # each loop's last vertex is followed by its first
     x, y = pts[index, 0], pts[index, 1]

@@ -51,11 +51,11 @@ def one_pass_text() -> bool:
 def forget_strings() -> None:
     """Drop the kept strings (a timed run then lays out every string again; matplotlib's own
     font caches stay as they are)."""
-    _line.cache_clear()
+    _kept_line.cache_clear()
 
 
 @functools.lru_cache(maxsize=KEPT_STRINGS)
-def _line(font: Any, s: str, size: float, dpi: float, flags: Any, antialiased: bool) -> tuple[np.ndarray, ...]:
+def _kept_line(font: Any, s: str, size: float, dpi: float, flags: Any, antialiased: bool) -> tuple[np.ndarray, ...]:
     """One line of text laid out and rasterised by FreeType in one call (its layout is most of
     the cost, so measuring and drawing share it).
 
@@ -127,8 +127,8 @@ class ReportRenderer(RendererAgg):
         return self._line(s, prop, bool(matplotlib.rcParams["text.antialiased"]))[1:4]
 
     def _line(self, s: str, prop: Any, antialiased: bool) -> tuple[np.ndarray, ...]:
-        """:func:`_line` of ``s`` in the font (and fallback fonts) ``prop`` selects, at this dpi."""
-        return _line(self._prepare_font(prop), s, prop.get_size_in_points(), self.dpi, get_hinting_flag(), antialiased)
+        """:func:`_kept_line` of ``s`` in the font (and fallback fonts) ``prop`` selects, at this dpi."""
+        return _kept_line(self._prepare_font(prop), s, prop.get_size_in_points(), self.dpi, get_hinting_flag(), antialiased)
 
 
 class ReportCanvas(FigureCanvasAgg):

@@ -73,7 +73,6 @@ def figure_builders(inputs: Mapping[str, Any]) -> dict[str, Callable[[], Any]]:
         The 5 model figures (``fig04_admittance`` ... ``fig12_tip_masses``), ``control_templates``
         and 7 ``control_<design>_<kind>`` figures per design: 20 for the two designs of a run.
     """
-    from trilayer.runtime.model import admittance
     from trilayer.runtime.paper import actuator_control as ac
     from trilayer.runtime.report import figures_admittance as fa
     from trilayer.runtime.report import figures_control as fc
@@ -112,9 +111,9 @@ def render_figures(inputs: Mapping[str, Any], dpi: int = REPORT_DPI) -> dict[str
     The PNG is written as :meth:`Report.figure` writes it (:func:`~trilayer.runtime.report.html.figure_png`)
     into memory, starting with no string kept by the report's canvas
     (:func:`~trilayer.runtime.report.canvas.forget_strings`), as in a ``reproduce`` run
-    (matplotlib's own font caches are warm after the first run). The inputs are frozen out of the garbage collector's generations while the
-    figures are drawn (``gc.freeze``), as ``trilayer reproduce`` freezes the results of its
-    earlier stages at every stage boundary.
+    (matplotlib's own font caches are warm after the first run). The inputs are frozen out of
+    the garbage collector's generations while the figures are drawn (``gc.freeze``), as
+    ``trilayer reproduce`` freezes the results of its earlier stages at every stage boundary.
 
     Parameters
     ----------
