@@ -105,7 +105,9 @@ def from_diffusion() -> sympy.Expr:
     I_C = delta * s * c.subs(xx, 0)
     current = I_C + I_D
     voltage = current * R + I_C / (s * C)
-    # sinh = tanh cosh, after which the cosh(k h) common to every term cancels
+    # sinh = tanh cosh, after which the cosh(k h) common to every term cancels: a rational
+    # function of sqrt(s), tanh and cosh, so cancel() does it (simplify() took 1.4 s of trigsimp
+    # for the same expression)
     kh = k * h
     ratio = (current / voltage).subs(sympy.sinh(kh), sympy.tanh(kh) * sympy.cosh(kh))
-    return sympy.simplify(ratio)
+    return sympy.factor(sympy.cancel(ratio))

@@ -11,6 +11,7 @@ function of those quantities returning the printed and the derived value, listed
 are added by the runtime.
 """
 
+import functools
 from dataclasses import dataclass, field
 
 import sympy
@@ -41,9 +42,10 @@ class Check:
     #: as a function
     arguments: tuple[sympy.Symbol, ...] = field(default=())
 
-    @property
+    @functools.cached_property
     def agrees(self) -> bool:
-        """Whether printed and derived are identical as expressions (after simplification)."""
+        """Whether printed and derived are identical as expressions (after simplification;
+        decided once per check, it is the costly part)."""
         printed, derived = sympy.Matrix([self.printed]), sympy.Matrix([self.derived])
         if printed.shape != derived.shape:
             return False
@@ -151,9 +153,15 @@ def _beam_checks() -> list[Check]:
 
 def checks() -> list[Check]:
     """Every printed equation that the derivations touch, in paper order."""
+    return list(_checks())
+
+
+@functools.cache
+def _checks() -> tuple[Check, ...]:
+    # derived once per process: errata(), evaluable() and verified() all read them, and the
+    # derivations (Eq. 7 from the diffusion equation above all) are most of `trilayer derive`
     beam_checks = _beam_checks()
-    return ([beam_checks[0], _eq9_check(), *_eq10_checks(), beam_checks[1], _eq16_check()]
-            + beam_checks[2:])
+    return (beam_checks[0], _eq9_check(), *_eq10_checks(), beam_checks[1], _eq16_check(), *beam_checks[2:])
 
 
 def errata() -> list[dict[str, str]]:
