@@ -653,3 +653,88 @@ def test_shape_loop_search_box_keeps_complex_elements_as_damped_as_the_plant_mod
     assert zeta(par.lower[2]) == pytest.approx(z_p, rel=1e-9)     # the free zero pair
     assert zeta(par.lower[4]) == pytest.approx(0.01, rel=1e-9)    # the sharper seed pole pair
     assert zeta(par.upper[2]) == pytest.approx(0.995, rel=1e-9)
+
+
+
+W1, Z1 = 3.0, 0.3  # a damped mode, then a sharp one (w2, z2) above the design band
+
+
+def _two_mode_plant(w2, z2):
+    """The plant as a transfer function (the eigenvalue reference) and as a frequency response
+    only (what the Nyquist tests see)."""
+    def response(w):
+        s = 1j * np.asarray(w, float)
+        return W1**2 / (s * s + 2 * Z1 * W1 * s + W1**2) * w2**2 / (s * s + 2 * z2 * w2 * s + w2**2)
+
+    tf = control.tf([W1**2], [1.0, 2 * Z1 * W1, W1**2]) * control.tf([w2**2], [1.0, 2 * z2 * w2, w2**2])
+    return tf, response
+
+
+def _stable_by_eigenvalues(controller, plant_tf):
+    return bool(np.all(control.poles(control.feedback(controller.to_tf() * plant_tf)).real < 0))
+
+
+def test_nyquist_of_a_frequency_response_plant_sees_a_mode_narrower_than_its_grid():
+    """closed_loop_stability on a callable plant against the closed-loop eigenvalues of the same
+    plant as a transfer function, for sharp modes (damping down to 5e-4) at four frequencies and
+    loop gains across the stability boundary. Such a mode's peak lies between two points of the
+    grid, which sees only its skirts, where 1 + L barely turns; the grid is refined where L itself
+    changes fast (stability.fast_loop_intervals). Without that, 2 of these 192 loops, unstable,
+    were counted stable."""
+    checked = unstable = 0
+    for w2 in (30.0, 100.0, 317.0, 1000.0):
+        for z2 in (0.01, 0.003, 0.001, 0.0005):
+            plant_tf, response = _two_mode_plant(w2, z2)
+            for k in np.geomspace(0.01, 3.0, 12):
+                g = Controller((Gain(float(k)), RealZero(5.0), RealPole(200.0)))
+                expected = _stable_by_eigenvalues(g, plant_tf)
+                assert closed_loop_stability(response, g).family_stable == expected, (w2, z2, k)
+                checked += 1
+                unstable += not expected
+    assert checked == 192 and 40 < unstable < 152  # both verdicts occur
+
+
+def test_barrier_grid_of_a_frequency_response_plant_resolves_a_sharp_mode_around_the_start():
+    """A plant known only by its frequency response gets no points across its resonances from
+    nyquist_grid (it has no poles to put them at), and a mode narrower than the grid spacing is
+    not seen: there the plain grid counts unstable candidates stable. merit_for refines the
+    barrier grid where the start loop turns or L changes fast: then the plant values are the
+    formula's at every point, every candidate the grid resolves is counted as the closed-loop
+    eigenvalues say, and the merit asks the exact Nyquist test only about the others and the
+    unstable ones (to grade them)."""
+    from trilayer.runtime import qft
+    from trilayer.runtime.qft.bound_table import BoundTable
+    from trilayer.runtime.qft.merit import winding_count
+    from trilayer.runtime.qft.shaping_problem import ShapingProblem
+
+    plant_tf, response = _two_mode_plant(100.0, 0.002)
+    omega = np.geomspace(0.3, 30.0, 9)
+    points = np.array([k * response(omega) for k in (0.7, 1.4)])
+    bset = qft.bounds(points, response(omega), [qft.robust_stability(1.3)], omega, np.arange(-360.0, 0.1, 5.0))
+    prob = ShapingProblem(BoundTable.from_bounds(bset), response, 0.05, float(omega[-1]))
+    seed = Controller((Gain(0.3), RealZero(5.0), RealPole(200.0)))  # near the mode's stability edge
+    merit = prob.merit_for(seed, ())
+    w, p0 = merit.w_nyq, merit.p0_nyq
+    assert np.all(np.diff(w) > 0) and np.isin(prob.w_nyq, w).all() and w.size > prob.w_nyq.size
+    np.testing.assert_allclose(p0, response(w), rtol=1e-13)
+
+    rng = np.random.default_rng(3)
+    x = np.clip(merit.param.x0 + rng.normal(0.0, 0.1, (200, merit.param.n)), merit.param.lower, merit.param.upper)
+    by_poles = np.array([_stable_by_eigenvalues(merit.param.build(xb), plant_tf) for xb in x])
+    assert 0 < by_poles.sum() < by_poles.size
+
+    def grid_count(w, p0):
+        g = merit.param.response(x)[:, -w.size:]
+        n_cw, resolved = winding_count(1.0 + p0 * g, merit.origin)
+        return n_cw + merit.rhp == 0, resolved
+
+    stable, resolved = grid_count(w, p0)
+    assert resolved.sum() >= 40 and np.array_equal(stable[resolved], by_poles[resolved])
+    calls = []
+    merit.exact_unstable = lambda xb: calls.append(xb) or 1.0
+    merit(x)
+    assert len(calls) == np.sum(~resolved | ~stable)
+    # the plain grid (prepared anew for it) counts resolved candidates wrongly
+    merit.param.prepare(np.concatenate([omega, merit.cost_omega, prob.w_nyq]))
+    stable0, resolved0 = grid_count(prob.w_nyq, prob.p0_nyq)
+    assert np.any(resolved0 & stable0 & ~by_poles)

@@ -31,6 +31,7 @@ import scipy.optimize
 
 from .controller import Controller
 from .elements import ComplexPole, ComplexZero, Differentiator, Element, Gain, Integrator, Notch, SecondOrder
+from .stability import fast_loop_intervals
 
 __all__ = ["ParametricController", "LoopMerit", "ZETA_MIN", "FREQUENCY_SPAN", "winding_count", "sqp_refine",
            "damping_floor"]
@@ -45,6 +46,12 @@ FREQUENCY_SPAN = 100.0
 GAIN_SPAN = 25.0
 #: Merit added to a candidate whose nominal closed loop is unstable.
 UNSTABLE_PENALTY = 1e3
+#: Largest phase step (rad) of the start loop's ``1 + L`` between neighbours on the barrier grid
+#: of a frequency-response-only plant (:func:`loop_resolved_grid`): a third of the 1.5 rad up to
+#: which :func:`winding_count` trusts a step, so that candidates near the start are resolved too.
+START_LOOP_STEP = 0.5
+#: Halvings of an interval at most (:func:`loop_resolved_grid`).
+START_LOOP_HALVINGS = 6
 
 
 def _kinds(element: Element, n: int) -> np.ndarray:
@@ -271,7 +278,7 @@ class LoopMerit:
         self.n_f, self.n_c = omega.size, cost_omega.size
         self.cost_omega, self.cost_from = cost_omega, cost_from
         self.dw = np.diff(cost_omega)
-        self.p0_nyq = p0_nyquist
+        self.w_nyq, self.p0_nyq = nyquist_omega, p0_nyquist
         self.rhp, self.origin = open_loop_rhp, origin_poles
         self.margin_db = margin_db
         self.exact_unstable = exact_unstable
@@ -445,6 +452,54 @@ def nyquist_grid(omega: np.ndarray, plant_poles: np.ndarray | None, plant_zeros:
             parts.append(wn * (1.0 + np.linspace(-span, span, 25)))
     w = np.unique(np.concatenate(parts))
     return w[w > 0]
+
+
+def loop_resolved_grid(omega: np.ndarray, p0: np.ndarray, plant: Callable[[np.ndarray], np.ndarray],
+                       controller: Controller, max_step: float = START_LOOP_STEP,
+                       halvings: int = START_LOOP_HALVINGS) -> tuple[np.ndarray, np.ndarray]:
+    """The barrier grid refined, for a plant known only by its frequency response, where the
+    loop with ``controller`` turns fast.
+
+    :func:`nyquist_grid` puts points across lightly damped plant poles; without poles (a
+    distributed-parameter plant's resonances) a candidate whose ``1 + L`` turns by more than
+    1.5 rad between two grid points is unresolved and is counted by the exact (adaptive) Nyquist
+    test instead, some 2 ms each; a mode narrower than the spacing is not seen at all, and a
+    loop it destabilises is counted stable. Intervals are halved (in log omega) where the start
+    loop's ``1 + P0 G`` turns by more than ``max_step``, and where ``L`` itself changes fast at a
+    gain that matters (:func:`~trilayer.runtime.qft.stability.fast_loop_intervals`), so a delay's
+    phase rotation far above crossover adds nothing.
+
+    Parameters
+    ----------
+    omega, p0 : numpy.ndarray
+        The grid (increasing, rad/s) and the plant on it.
+    plant : callable
+        ``plant(omega) -> P0(j omega)`` for the added points.
+    controller : Controller
+        The loop's start.
+    max_step : float
+        Largest phase step kept (rad).
+    halvings : int
+        Rounds of halving at most.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The refined grid and the plant on it.
+    """
+    w, p = omega, p0
+    for _ in range(halvings):
+        loop = p * controller.at_omega(w)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            turn = np.abs(np.angle((1.0 + loop[1:]) / (1.0 + loop[:-1]))) > max_step
+        turn |= fast_loop_intervals(loop)
+        if not turn.any():
+            break
+        mid = np.sqrt(w[:-1][turn] * w[1:][turn])
+        order = np.argsort(np.concatenate([w, mid]), kind="stable")
+        w = np.concatenate([w, mid])[order]
+        p = np.concatenate([p, plant(mid)])[order]
+    return w, p
 
 
 def origin_poles_of(controller: Controller) -> int:

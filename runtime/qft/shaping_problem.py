@@ -21,8 +21,8 @@ import numpy as np
 from .bound_table import BoundTable
 from .controller import Controller
 from .elements import Gain
-from .merit import (LoopMerit, ParametricController, damping_floor, nyquist_grid, origin_poles_of, rhp_poles_of,
-                    winding_count)
+from .merit import (LoopMerit, ParametricController, damping_floor, loop_resolved_grid, nyquist_grid, origin_poles_of,
+                    rhp_poles_of, winding_count)
 from .realisation import series, state_space_arrays, unity_feedback_matrix, well_scaled_realisation
 from .stability import closed_loop_stability
 from .validation import check_real, nominal_response
@@ -165,8 +165,11 @@ class ShapingProblem:
                 return 1e-3
             return float(rep.unstable[0])
 
+        w_nyq, p0_nyq = self.w_nyq, self.p0_nyq
+        if self.plant_ss is None:  # no plant poles to put points at: where the start loop turns
+            w_nyq, p0_nyq = loop_resolved_grid(w_nyq, p0_nyq, lambda w: nominal_response(self.plant, w), ctrl)
         return LoopMerit(param, self.table.margins, lambda loop: self.table.margins(loop, smooth=True), self.p0, self.table.omega, self.w_cost, self.omega_last,
-                         self.w_nyq, self.p0_nyq, self.p_rhp + rhp_poles_of(ctrl),
+                         w_nyq, p0_nyq, self.p_rhp + rhp_poles_of(ctrl),
                          self.p_origin + origin_poles_of(ctrl), self.margin_db, exact_unstable)
 
     def margins(self, ctrl: Controller) -> np.ndarray:

@@ -42,6 +42,16 @@ ROLL_OFF_WIDENINGS = 6
 
 _CHUNK = 64  # members per Nyquist block
 
+#: Where the loop itself changes by more than this between neighbouring grid points
+#: (``|log(L[k+1] / L[k])|``, log-magnitude and phase together) while ``|L| > LOOP_FLOOR`` at
+#: either point, the Nyquist grid is refined, even where ``1 + L`` barely turns: a lightly damped
+#: mode narrower than the grid spacing otherwise shows only as two samples on its skirts, and a
+#: peak between them that encircles -1 goes uncounted (:func:`fast_loop_intervals`).
+LOOP_STEP = 0.5
+#: Loop gain below which a fast change of ``L`` is not refined (a delay's phase rotation far
+#: above crossover; a mode whose skirts stay below it at the grid spacing can still be missed).
+LOOP_FLOOR = 1e-2
+
 
 @dataclass(frozen=True)
 class StabilityCheck:
@@ -247,6 +257,26 @@ def _origin_and_rhp(roots: np.ndarray) -> tuple[int, int]:
     return int(np.sum(at_zero)), int(np.sum((roots.real > 0) & ~at_zero))
 
 
+def fast_loop_intervals(loop: np.ndarray) -> np.ndarray:
+    """The intervals of a frequency grid in which the loop ``L`` changes fast (see
+    :data:`LOOP_STEP`, :data:`LOOP_FLOOR`).
+
+    Parameters
+    ----------
+    loop : numpy.ndarray
+        ``L(j omega)`` on an increasing grid, ``(..., n)``.
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        ``(..., n - 1)``: ``|log(L[k+1] / L[k])| > LOOP_STEP`` and ``|L| > LOOP_FLOOR`` at either end.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        change = np.abs(np.log(loop[..., 1:] / loop[..., :-1]))
+    gain = np.abs(loop)
+    return (change > LOOP_STEP) & (np.maximum(gain[..., 1:], gain[..., :-1]) > LOOP_FLOOR)
+
+
 def _nyquist(
     controller: Any,
     plant: Callable[[np.ndarray], np.ndarray],
@@ -333,12 +363,11 @@ def _nyquist_family(
         worst = int(np.argmax(tail))
         raise ValueError(f"the loop does not roll off: |L(j {w[-1]:.3g})| = {tail[worst]:.3g} for member {worst}; "
                          "the Nyquist count needs |L| < 0.5 at the top of the grid (raise omega_range)")
-    resolved = False
     for _ in range(16):
         step = np.abs(np.angle(f[:, 1:] / f[:, :-1]))
-        big = np.any(step > 0.3, axis=0)
+        # where 1 + L turns, and where L itself moves fast (a sharp mode seen on its skirts)
+        big = np.any(step > 0.3, axis=0) | np.any(fast_loop_intervals(f - 1.0), axis=0)
         if not big.any():
-            resolved = True
             break
         mids = np.sqrt(w[:-1][big] * w[1:][big])
         f_mid = one_plus_loop(mids)
@@ -346,7 +375,7 @@ def _nyquist_family(
         w = np.concatenate([w, mids])[order]
         f = np.concatenate([f, f_mid], axis=1)[:, order]
     step = np.angle(f[:, 1:] / f[:, :-1])
-    marginal = (np.min(np.abs(f), axis=1) < 1e-12) | (np.max(np.abs(step), axis=1) > 0.3 if not resolved else False)
+    marginal = (np.min(np.abs(f), axis=1) < 1e-12) | (np.max(np.abs(step), axis=1) > 0.3)
     dphase = np.sum(step, axis=1)
     k_origin = np.maximum(p_origin + g_origin, 0)
     # D-contour (clockwise): both halves of the j-axis give 2*dphase (conjugate symmetry), the
