@@ -61,6 +61,22 @@ def test_exact_matches_mpmath_off_axis(p):
     assert numpy.max(numpy.abs(got / ref - 1)) < 1e-12
 
 
+def test_tanhc_matches_mpmath_from_1e_300_to_1e300():
+    """tanh(z)/z (the exact admittance's kernel) for |z| over 600 decades and every argument
+    with Re z >= 0, against mpmath at 50 digits; 1 at z = 0."""
+    rng = numpy.random.default_rng(11)
+    z = 10.0 ** rng.uniform(-300, 300, 400) * numpy.exp(1j * rng.uniform(-numpy.pi / 2, numpy.pi / 2, 400))
+    z = numpy.concatenate([z, [0j, 1e-4, 1e-4j, 0.5 + 0.5j, 20.0 + 20.0j, 1e308 + 1e308j]])
+    got = A._tanhc(z)
+    with mpmath.workdps(50):
+        ref = numpy.array([complex(mpmath.tanh(mpmath.mpc(x.real, x.imag)) / mpmath.mpc(x.real, x.imag))
+                           if x != 0 else 1.0 for x in z])
+    finite = numpy.abs(ref) > 1e-300  # (below it the reference itself is subnormal)
+    assert numpy.max(numpy.abs(got[finite] / ref[finite] - 1)) < 1e-14
+    assert got[numpy.flatnonzero(z == 0)[0]] == 1
+    assert numpy.all(numpy.isfinite(got))
+
+
 def test_exact_limits_and_shape():
     assert A.exact(0.0, P) == 0
     assert A.exact(numpy.zeros((2, 3)), P).shape == (2, 3)

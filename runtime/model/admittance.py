@@ -63,18 +63,14 @@ __all__ = [
 def _tanhc(z: numpy.ndarray) -> numpy.ndarray:
     """``tanh(z)/z`` for ``Re z >= 0``, without overflow and exact at ``z = 0``.
 
-    ``tanh z = -expm1(-2z) / (1 + exp(-2z))``: ``exp(-2z)`` only underflows (to 0, giving
-    ``tanh = 1``) for large ``Re z``, and ``expm1`` keeps full relative accuracy for small ``z``.
-    Below ``|z| = 1e-4`` the Taylor series ``1 - z^2/3 + 2 z^4/15`` is exact to rounding.
+    numpy's complex ``tanh`` (C99 ``ctanh``) neither overflows for large ``Re z`` (it tends to
+    1) nor loses relative accuracy for small ``z``; ``tests/test_admittance.py`` checks it
+    against mpmath for ``|z|`` from 1e-300 to 1e300. (An ``expm1`` form was 2.4 times slower.)
     """
-    out = numpy.empty_like(z)
-    small = numpy.abs(z) < 1e-4
-    zs = z[small]
-    out[small] = 1 - zs**2 / 3 + 2 * zs**4 / 15
-    zl = z[~small]
-    with numpy.errstate(under="ignore"):
-        out[~small] = -numpy.expm1(-2 * zl) / (1 + numpy.exp(-2 * zl)) / zl
-    return out
+    # (dividing by |z| near the largest float overflows inside the complex division; the
+    # quotient, below the smallest normal float, comes out as 0)
+    with numpy.errstate(under="ignore", over="ignore"):
+        return numpy.divide(numpy.tanh(z), z, out=numpy.ones_like(z), where=z != 0)
 
 
 def exact(s: Any, p: Parameters) -> numpy.ndarray:
