@@ -36,6 +36,27 @@ def stage():
     return prob, hw, found, design, ev, check, front
 
 
+def test_stability_verdicts_with_suspect_members_first_equal_the_whole_family_s(stage):
+    """Search.stable tries the members that made the last unstable candidate unstable first;
+    every verdict equals closed_loop_stability on all the search members (python-control
+    poles of a few as a second reference), on candidates of both kinds."""
+    prob, hw, _, _, _, _, _ = stage
+    found = bd.search(prob, hw, bd.candidate_grid(step=2))  # a fresh cache
+    rng = np.random.default_rng(5)
+    picks = rng.choice(found.rows.shape[0], 40, replace=False)
+    verdicts = [found.stable(int(i)) for i in picks]
+    assert found._suspects.size  # an unstable candidate named its members
+    for i, got in zip(picks, verdicts):
+        g = bd.controller_of(found.rows[i])
+        assert got == qft.closed_loop_stability(found.members, g).family_stable
+    assert 10 <= sum(verdicts) <= 30  # both kinds (19 of 40 stable)
+    for i in [picks[verdicts.index(True)], picks[verdicts.index(False)]]:
+        g = bd.controller_of(found.rows[i]).to_tf()
+        members = [found.members.member(k) for k in range(found.members.n_plants)]
+        stable = all(np.all(control.poles(control.feedback(g * m)).real < 0) for m in members)
+        assert stable == found.stable(int(i))
+
+
 def test_buildable_design_meets_its_hardware_checks(stage):
     prob, hw, _, design, ev, check, _ = stage
     assert check.passed, {k: v for k, v in check.checks.items() if not v["passed"]}

@@ -74,6 +74,9 @@ SEARCH_OMEGA = np.unique(np.concatenate([np.geomspace(1e-3, 1e5, 161), np.geomsp
 #: temporary, a fresh mapping each time) took 12.4 CPU-s for the 6000 candidates, 7 of them in
 #: the kernel zeroing pages, and 0.56 GB; blocks of 16 take 5.0 CPU-s and 0.19 GB, same values.
 SEARCH_CHUNK = 16
+#: How many members of an unstable candidate's family are tried first on the next candidate
+#: (:meth:`Search.stable`).
+SUSPECTS = 4
 #: Upper edges of the disturbance band swept by :func:`frontier`, rad/s (the paper's: 2 pi).
 BAND_EDGES = (0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 2.0 * np.pi)
 #: Rejection levels swept by :func:`frontier` (the paper's: 0.1).
@@ -201,6 +204,10 @@ class Search:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_stable", {})  # candidate index -> stable (a cache, not a field)
+        # members that made the last unstable candidate unstable: most candidates the frontier
+        # and the design try are unstable, nearly always for the same members, and checking
+        # those first rejects them at a fraction of the family's eigenvalues
+        object.__setattr__(self, "_suspects", np.zeros(0, int))
 
     def band_edge(self, level: float) -> np.ndarray:
         """``(n,)`` largest search frequency up to which ``rejection <= level`` (0 if none).
@@ -231,8 +238,15 @@ class Search:
         bool
         """
         if i not in self._stable:
-            self._stable[i] = bool(qft.closed_loop_stability(self.members, controller_of(self.rows[i]))
-                                   .family_stable)
+            g = controller_of(self.rows[i])
+            if self._suspects.size and not qft.closed_loop_stability(self.members.subset(self._suspects),
+                                                                     g).family_stable:
+                self._stable[i] = False
+            else:
+                check = qft.closed_loop_stability(self.members, g)
+                self._stable[i] = bool(check.family_stable)
+                if not check.family_stable:
+                    object.__setattr__(self, "_suspects", np.flatnonzero(~np.asarray(check.stable))[:SUSPECTS])
         return self._stable[i]
 
     def first_stable(self, order: np.ndarray) -> int | None:
