@@ -42,9 +42,10 @@ ROLL_OFF_WIDENINGS = 6
 
 _CHUNK = 64  # members per Nyquist block
 
-#: Where the loop itself changes by more than this between neighbouring grid points
-#: (``|log(L[k+1] / L[k])|``, log-magnitude and phase together) while ``|L| > LOOP_FLOOR`` at
-#: either point, the Nyquist grid is refined, even where ``1 + L`` barely turns: a lightly damped
+#: Where the loop itself changes by more than this fraction between neighbouring grid points
+#: (``|L[k+1] - L[k]| > LOOP_STEP max(|L[k]|, |L[k+1]|)``: a phase step above about 29 degrees at
+#: equal gain, or a gain ratio above 2) while ``|L| > LOOP_FLOOR`` at either point, the Nyquist
+#: grid is refined, even where ``1 + L`` barely turns: a lightly damped
 #: mode narrower than the grid spacing otherwise shows only as two samples on its skirts, and a
 #: peak between them that encircles -1 goes uncounted (:func:`fast_loop_intervals`).
 LOOP_STEP = 0.5
@@ -269,12 +270,12 @@ def fast_loop_intervals(loop: np.ndarray) -> np.ndarray:
     Returns
     -------
     numpy.ndarray of bool
-        ``(..., n - 1)``: ``|log(L[k+1] / L[k])| > LOOP_STEP`` and ``|L| > LOOP_FLOOR`` at either end.
+        ``(..., n - 1)``: ``|L[k+1] - L[k]| > LOOP_STEP m`` with ``m = max(|L[k]|, |L[k+1]|) > LOOP_FLOOR``.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        change = np.abs(np.log(loop[..., 1:] / loop[..., :-1]))
     gain = np.abs(loop)
-    return (change > LOOP_STEP) & (np.maximum(gain[..., 1:], gain[..., :-1]) > LOOP_FLOOR)
+    m = np.maximum(gain[..., 1:], gain[..., :-1])
+    # the chord, not |log(L[k+1] / L[k])|: the same test to first order, a tenth of the cost
+    return (np.abs(np.diff(loop, axis=-1)) > LOOP_STEP * m) & (m > LOOP_FLOOR)
 
 
 def _nyquist(
