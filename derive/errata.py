@@ -138,12 +138,14 @@ def _beam_checks() -> list[Check]:
               2 * admittance.exact(), admittance.from_diffusion(), ""),
         Check("eq15.moment_per_charge_density", "Eq. (15)", "moment per charge density T_a/rho",
               E_ppy * alpha * width * h_ppy * (h_ppy + h_pvdf), coupling.moment_per_charge_density(), ""),
-        Check("eq22.stiffness", "Eq. (22)", "element stiffness matrix", printed_K, beam.element_stiffness(l),
+        # (immutable: the checks are shared by every caller of checks())
+        Check("eq22.stiffness", "Eq. (22)", "element stiffness matrix", sympy.ImmutableMatrix(printed_K),
+              sympy.ImmutableMatrix(beam.element_stiffness(l)),
               "the printed 1/2 halves the stiffness: every natural frequency would drop by a "
               "factor sqrt(2) (14.2 Hz -> 10.0 Hz for the same mass). The factor 1/2 belongs "
               "to the strain energy, Eq. (21), not to [K]."),
         Check("eq23_24.load", "Eq. (23)-(24)", "nodal load vector of the actuation moment",
-              beam.moment_load_printed(l), beam.moment_load(l),
+              sympy.ImmutableMatrix(beam.moment_load_printed(l)), sympy.ImmutableMatrix(beam.moment_load(l)),
               "the printed {f} = int N' dx = [-1, 0, 1, 0] puts forces on the deflection DOFs: "
               "assembled, it is a transverse tip force of magnitude T_a (units N m, not N), "
               "instead of the moment T_a on the tip rotation. The virtual work of a bending "

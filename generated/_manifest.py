@@ -4,7 +4,7 @@
 """Provenance of ``generated/``: the sympy that emitted it and what it was emitted from."""
 
 SYMPY_VERSION = '1.14.0'
-DERIVE_SOURCES_SHA256 = '98ed7b4778c93bd3052f2fb2749c51e1b1125e62fccef951b93e3e91265659fa'
+DERIVE_SOURCES_SHA256 = '8e1a0065ae1a19b7f73a20edac7ed0d8e774a2f24f3e7f933803ce993f8d0fbb'
 FILES_SHA256 = {'__init__.py': 'e87b5b1c40c8300a8aeaa4a1292a80284290c1c413f386e4e8f8d24cee6bdc14',
  '_support.py': '8f82ace3fcc098d8b4c22682ee3953184aa7c9aa6c2f2627b84deecf62d6bf8b',
  'admittance_series.py': '9394e5a9cc1145e796daa441e8ad0ffe1282a92c32b2427bcd74772cdb7234db',

@@ -63,10 +63,11 @@ def test_exact_matches_mpmath_off_axis(p):
 
 def test_tanhc_matches_mpmath_from_1e_300_to_1e300():
     """tanh(z)/z (the exact admittance's kernel) for |z| over 600 decades and every argument
-    with Re z >= 0, against mpmath at 50 digits; 1 at z = 0."""
+    with Re z >= 0, against mpmath at 50 digits; 1 at z = 0 and at subnormal z."""
     rng = numpy.random.default_rng(11)
     z = 10.0 ** rng.uniform(-300, 300, 400) * numpy.exp(1j * rng.uniform(-numpy.pi / 2, numpy.pi / 2, 400))
-    z = numpy.concatenate([z, [0j, 1e-4, 1e-4j, 0.5 + 0.5j, 20.0 + 20.0j, 1e308 + 1e308j]])
+    z = numpy.concatenate([z, [0j, 1e-310, 5e-324j, 1e-310 + 1e-310j, 1e-150, 1e-4, 1e-4j, 0.5 + 0.5j,
+                               20.0 + 20.0j, 1e308 + 1e308j]])
     got = A._tanhc(z)
     with mpmath.workdps(50):
         ref = numpy.array([complex(mpmath.tanh(mpmath.mpc(x.real, x.imag)) / mpmath.mpc(x.real, x.imag))

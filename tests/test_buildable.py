@@ -36,25 +36,39 @@ def stage():
     return prob, hw, found, design, ev, check, front
 
 
-def test_stability_verdicts_with_suspect_members_first_equal_the_whole_family_s(stage):
+def test_stability_verdicts_with_suspect_members_first_equal_the_whole_family_s(stage, monkeypatch):
     """Search.stable tries the members that made the last unstable candidate unstable first;
     every verdict equals closed_loop_stability on all the search members (python-control
-    poles of a few as a second reference), on candidates of both kinds."""
+    poles of two as a second reference), most unstable candidates are rejected on the suspects
+    alone, and a candidate unstable for other members names new suspects."""
     prob, hw, _, _, _, _, _ = stage
     found = bd.search(prob, hw, bd.candidate_grid(step=2))  # a fresh cache
     rng = np.random.default_rng(5)
-    picks = rng.choice(found.rows.shape[0], 40, replace=False)
-    verdicts = [found.stable(int(i)) for i in picks]
-    assert found._suspects.size  # an unstable candidate named its members
-    for i, got in zip(picks, verdicts):
-        g = bd.controller_of(found.rows[i])
-        assert got == qft.closed_loop_stability(found.members, g).family_stable
+    picks = [int(i) for i in rng.choice(found.rows.shape[0], 40, replace=False)]
+    full = {i: qft.closed_loop_stability(found.members, bd.controller_of(found.rows[i])) for i in picks}
+    unstable_members = {i: set(np.flatnonzero(~np.asarray(c.stable)).tolist()) for i, c in full.items()}
+    sizes = []
+    real = qft.closed_loop_stability
+    monkeypatch.setattr(qft, "closed_loop_stability", lambda fam, g, *a, **k: sizes.append(fam.n_plants) or real(fam, g, *a, **k))
+    verdicts = [found.stable(i) for i in picks]
+    assert verdicts == [bool(full[i].family_stable) for i in picks]
     assert 10 <= sum(verdicts) <= 30  # both kinds (19 of 40 stable)
+    n_all = found.members.n_plants
+    rejected_on_suspects = len(picks) - sizes.count(n_all)
+    assert rejected_on_suspects >= 10 and all(s == n_all or s <= bd.SUSPECTS for s in sizes)
+    # suspects that pass, on an unstable candidate: the whole family decides, and names its own
+    fresh = bd.search(prob, hw, bd.candidate_grid(step=2))
+    b = next(i for i in picks if unstable_members[i])
+    passing = np.array(sorted(set(range(found.members.n_plants)) - unstable_members[b])[:bd.SUSPECTS])
+    object.__setattr__(fresh, "_suspects", passing)
+    assert not fresh.stable(b)
+    assert fresh._suspects.size and set(fresh._suspects.tolist()) <= unstable_members[b]
+    monkeypatch.undo()
     for i in [picks[verdicts.index(True)], picks[verdicts.index(False)]]:
         g = bd.controller_of(found.rows[i]).to_tf()
         members = [found.members.member(k) for k in range(found.members.n_plants)]
         stable = all(np.all(control.poles(control.feedback(g * m)).real < 0) for m in members)
-        assert stable == found.stable(int(i))
+        assert stable == found.stable(i)
 
 
 def test_buildable_design_meets_its_hardware_checks(stage):

@@ -694,6 +694,31 @@ def test_nyquist_of_a_frequency_response_plant_sees_a_mode_narrower_than_its_gri
     assert checked == 192 and 40 < unstable < 152  # both verdicts occur
 
 
+def test_nyquist_refinement_stays_bounded_on_a_delay_loop_that_never_rolls_below_the_floor():
+    """A biproper plant with a delay, 0.02 (s + 10) / (s + 1) e^(-s tau), under a lead: |L| stays
+    at 0.04 up to the top of the grid while the delay turns it ever faster. Its rate of change
+    varies slowly from interval to interval, so the sharp-mode refinement adds few points (an
+    earlier form chased the rotation to 1e5 points and 24 GB for 300 members); |L| < 1 at every
+    frequency, so every member is stable (small-gain theorem)."""
+    from trilayer.runtime.qft.stability import LOOP_GROWTH
+
+    g = Controller((Gain(2.0), RealZero(1.0), RealPole(2.0)))
+    taus = np.linspace(0.05, 0.2, 50)
+    evaluated = []
+
+    def family(w):
+        evaluated.append(np.size(w))
+        s = 1j * np.asarray(w, float)[None, :]
+        return 0.02 * (s + 10.0) / (s + 1.0) * np.exp(-s * taus[:, None])
+
+    w = np.geomspace(1e-3, 1e7, 20001)
+    assert np.max(np.abs(family(w) * g.at_omega(w))) < 0.5
+    evaluated.clear()
+    check = closed_loop_stability(family, g)
+    assert check.family_stable and check.stable.size == taus.size
+    assert sum(evaluated) <= LOOP_GROWTH * 2002
+
+
 def test_barrier_grid_of_a_frequency_response_plant_resolves_a_sharp_mode_around_the_start():
     """A plant known only by its frequency response gets no points across its resonances from
     nyquist_grid (it has no poles to put them at), and a mode narrower than the grid spacing is
@@ -704,7 +729,7 @@ def test_barrier_grid_of_a_frequency_response_plant_resolves_a_sharp_mode_around
     unstable ones (to grade them)."""
     from trilayer.runtime import qft
     from trilayer.runtime.qft.bound_table import BoundTable
-    from trilayer.runtime.qft.merit import winding_count
+    from trilayer.runtime.qft.merit import START_LOOP_STEP, winding_count
     from trilayer.runtime.qft.shaping_problem import ShapingProblem
 
     plant_tf, response = _two_mode_plant(100.0, 0.002)
@@ -712,10 +737,22 @@ def test_barrier_grid_of_a_frequency_response_plant_resolves_a_sharp_mode_around
     points = np.array([k * response(omega) for k in (0.7, 1.4)])
     bset = qft.bounds(points, response(omega), [qft.robust_stability(1.3)], omega, np.arange(-360.0, 0.1, 5.0))
     prob = ShapingProblem(BoundTable.from_bounds(bset), response, 0.05, float(omega[-1]))
+    # a start whose 1 + L turns by 1.8 rad between two points of the plain grid: refined below
+    # START_LOOP_STEP
+    sharp_turn = Controller((Gain(5.0), Integrator(1), RealZero(2.0), RealPole(60.0)))
+
+    def turns(w, p0):
+        f = 1.0 + p0 * sharp_turn.at_omega(w)
+        return np.abs(np.angle(f[1:] / f[:-1])).max()
+
+    turning = prob.merit_for(sharp_turn, ())
+    assert START_LOOP_STEP == 0.5
+    assert turns(prob.w_nyq, prob.p0_nyq) > 1.5 and turns(turning.w_nyq, turning.p0_nyq) <= 0.5
+
     seed = Controller((Gain(0.3), RealZero(5.0), RealPole(200.0)))  # near the mode's stability edge
     merit = prob.merit_for(seed, ())
     w, p0 = merit.w_nyq, merit.p0_nyq
-    assert np.all(np.diff(w) > 0) and np.isin(prob.w_nyq, w).all() and w.size > prob.w_nyq.size
+    assert np.all(np.diff(w) > 0) and np.isin(prob.w_nyq, w).all()
     np.testing.assert_allclose(p0, response(w), rtol=1e-13)
 
     rng = np.random.default_rng(3)

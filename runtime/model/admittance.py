@@ -61,16 +61,17 @@ __all__ = [
 
 
 def _tanhc(z: numpy.ndarray) -> numpy.ndarray:
-    """``tanh(z)/z`` for ``Re z >= 0``, without overflow and exact at ``z = 0``.
+    """``tanh(z)/z`` for ``Re z >= 0``, without overflow and exact at and near ``z = 0``.
 
     numpy's complex ``tanh`` (C99 ``ctanh``) neither overflows for large ``Re z`` (it tends to
     1) nor loses relative accuracy for small ``z``; ``tests/test_admittance.py`` checks it
     against mpmath for ``|z|`` from 1e-300 to 1e300. (An ``expm1`` form was 2.4 times slower.)
     """
-    # (dividing by |z| near the largest float overflows inside the complex division; the
-    # quotient, below the smallest normal float, comes out as 0)
+    # 1 below |z| = 1e-150, exact to rounding (1 - z^2/3); it keeps subnormal z out of the
+    # division, whose |z|^2 underflows to 0. Dividing by |z| near the largest float overflows
+    # inside the complex division; the quotient, below the smallest normal float, comes out as 0.
     with numpy.errstate(under="ignore", over="ignore"):
-        return numpy.divide(numpy.tanh(z), z, out=numpy.ones_like(z), where=z != 0)
+        return numpy.divide(numpy.tanh(z), z, out=numpy.ones_like(z), where=numpy.abs(z) > 1e-150)
 
 
 def exact(s: Any, p: Parameters) -> numpy.ndarray:

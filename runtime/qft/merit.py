@@ -457,17 +457,17 @@ def nyquist_grid(omega: np.ndarray, plant_poles: np.ndarray | None, plant_zeros:
 def loop_resolved_grid(omega: np.ndarray, p0: np.ndarray, plant: Callable[[np.ndarray], np.ndarray],
                        controller: Controller, max_step: float = START_LOOP_STEP,
                        halvings: int = START_LOOP_HALVINGS) -> tuple[np.ndarray, np.ndarray]:
-    """The barrier grid refined, for a plant known only by its frequency response, where the
-    loop with ``controller`` turns fast.
+    """The barrier grid of a frequency-response plant, refined where the start loop turns fast.
 
     :func:`nyquist_grid` puts points across lightly damped plant poles; without poles (a
     distributed-parameter plant's resonances) a candidate whose ``1 + L`` turns by more than
     1.5 rad between two grid points is unresolved and is counted by the exact (adaptive) Nyquist
     test instead, some 2 ms each; a mode narrower than the spacing is not seen at all, and a
     loop it destabilises is counted stable. Intervals are halved (in log omega) where the start
-    loop's ``1 + P0 G`` turns by more than ``max_step``, and where ``L`` itself changes fast at a
-    gain that matters (:func:`~trilayer.runtime.qft.stability.fast_loop_intervals`), so a delay's
-    phase rotation far above crossover adds nothing.
+    loop's ``1 + P0 G`` turns by more than ``max_step``, and where ``L`` itself changes much
+    faster than around it at a gain that matters
+    (:func:`~trilayer.runtime.qft.stability.fast_loop_intervals`); a delay's phase rotation adds
+    nothing (its rate varies slowly from interval to interval).
 
     Parameters
     ----------
@@ -492,10 +492,13 @@ def loop_resolved_grid(omega: np.ndarray, p0: np.ndarray, plant: Callable[[np.nd
         loop = p * controller.at_omega(w)
         with np.errstate(divide="ignore", invalid="ignore"):
             turn = np.abs(np.angle((1.0 + loop[1:]) / (1.0 + loop[:-1]))) > max_step
-        turn |= fast_loop_intervals(loop)
+        turn |= fast_loop_intervals(w, loop)
         if not turn.any():
             break
         mid = np.sqrt(w[:-1][turn] * w[1:][turn])
+        mid = mid[(mid > w[:-1][turn]) & (mid < w[1:][turn])]  # (adjacent floats have none)
+        if not mid.size:
+            break
         order = np.argsort(np.concatenate([w, mid]), kind="stable")
         w = np.concatenate([w, mid])[order]
         p = np.concatenate([p, plant(mid)])[order]

@@ -161,7 +161,7 @@ class ShapingProblem:
             try:
                 rep = closed_loop_stability(self.plant, c, plant_unstable_poles=self.p_rhp,
                                             plant_origin_poles=self.p_origin)
-            except ValueError:  # marginal: the Nyquist plot passes through -1
+            except ValueError:  # marginal (the Nyquist plot passes through -1) or unresolved
                 return 1e-3
             return float(rep.unstable[0])
 

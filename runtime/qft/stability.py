@@ -42,16 +42,22 @@ ROLL_OFF_WIDENINGS = 6
 
 _CHUNK = 64  # members per Nyquist block
 
-#: Where the loop itself changes by more than this fraction between neighbouring grid points
-#: (``|L[k+1] - L[k]| > LOOP_STEP max(|L[k]|, |L[k+1]|)``: a phase step above about 29 degrees at
-#: equal gain, or a gain ratio above 2) while ``|L| > LOOP_FLOOR`` at either point, the Nyquist
-#: grid is refined, even where ``1 + L`` barely turns: a lightly damped
-#: mode narrower than the grid spacing otherwise shows only as two samples on its skirts, and a
-#: peak between them that encircles -1 goes uncounted (:func:`fast_loop_intervals`).
+#: A lightly damped mode narrower than the Nyquist grid's spacing shows only as samples on its
+#: skirts, where ``1 + L`` barely turns, and a peak between them that encircles -1 goes uncounted.
+#: So the grid is also refined in an interval where the loop changes by more than this fraction,
+#: ``|L[k+1] - L[k]| > LOOP_STEP max(|L[k]|, |L[k+1]|)`` (a phase step above about 29 degrees at
+#: equal gain, or a gain ratio above 2), ...
 LOOP_STEP = 0.5
-#: Loop gain below which a fast change of ``L`` is not refined (a delay's phase rotation far
-#: above crossover; a mode whose skirts stay below it at the grid spacing can still be missed).
+#: ... while ``|L| > LOOP_FLOOR`` at either end (a mode whose skirts stay below it at the grid
+#: spacing can still be missed), ...
 LOOP_FLOOR = 1e-2
+#: ... and faster, per unit of log frequency, than this many times in the slower of its two
+#: neighbours: a local feature. A delay's phase rotation or a roll-off changes at a rate that varies
+#: slowly from interval to interval and adds no points.
+LOOP_JUMP = 3.0
+#: The refinement of :data:`LOOP_STEP` stops when the grid has this many times its starting points
+#: (the refinement where ``1 + L`` turns goes on as before).
+LOOP_GROWTH = 8
 
 
 @dataclass(frozen=True)
@@ -258,24 +264,33 @@ def _origin_and_rhp(roots: np.ndarray) -> tuple[int, int]:
     return int(np.sum(at_zero)), int(np.sum((roots.real > 0) & ~at_zero))
 
 
-def fast_loop_intervals(loop: np.ndarray) -> np.ndarray:
-    """The intervals of a frequency grid in which the loop ``L`` changes fast (see
-    :data:`LOOP_STEP`, :data:`LOOP_FLOOR`).
+def fast_loop_intervals(omega: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """The intervals of a frequency grid in which the loop changes fast, and faster than around them.
+
+    See :data:`LOOP_STEP`, :data:`LOOP_FLOOR` and :data:`LOOP_JUMP`.
 
     Parameters
     ----------
+    omega : numpy.ndarray
+        Increasing frequencies ``(n,)`` (rad/s, > 0).
     loop : numpy.ndarray
-        ``L(j omega)`` on an increasing grid, ``(..., n)``.
+        ``L(j omega)``, ``(..., n)``.
 
     Returns
     -------
     numpy.ndarray of bool
-        ``(..., n - 1)``: ``|L[k+1] - L[k]| > LOOP_STEP m`` with ``m = max(|L[k]|, |L[k+1]|) > LOOP_FLOOR``.
+        ``(..., n - 1)``.
     """
     gain = np.abs(loop)
     m = np.maximum(gain[..., 1:], gain[..., :-1])
     # the chord, not |log(L[k+1] / L[k])|: the same test to first order, a tenth of the cost
-    return (np.abs(np.diff(loop, axis=-1)) > LOOP_STEP * m) & (m > LOOP_FLOOR)
+    chord = np.abs(np.diff(loop, axis=-1))
+    span = np.log(omega[1:] / omega[:-1])
+    # (an interval between two equal or adjacent floats cannot be halved: rate 0)
+    rate = np.divide(chord, span, out=np.zeros(chord.shape), where=span > 0)
+    edge = np.full(rate.shape[:-1] + (1,), np.inf)
+    slower = np.minimum(np.concatenate([edge, rate[..., :-1]], axis=-1), np.concatenate([rate[..., 1:], edge], axis=-1))
+    return (chord > LOOP_STEP * m) & (m > LOOP_FLOOR) & (rate > LOOP_JUMP * slower)
 
 
 def _nyquist(
@@ -292,7 +307,8 @@ def _nyquist(
                                         np.array([p_rhp]), np.array([p_origin]), corners, omega_range,
                                         check_tail=False)
     if marginal[0]:
-        raise ValueError("Nyquist plot passes through -1: marginal stability")
+        raise ValueError("Nyquist plot passes through -1 (marginal stability) or could not be resolved in 16 "
+                         "halvings of its grid (a mode sharper than the grid can follow)")
     return int(z[0]), int(n_cw[0])
 
 
@@ -323,10 +339,12 @@ def _nyquist_family(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(Z, N, marginal)`` per member of a family given by ``plant(omega) -> (m, n)``.
 
-    One adaptive grid shared by the members: intervals are halved (in log omega, all at once)
-    until every member's phase step of ``1 + L`` is below 0.3 rad, so the unwrapped phase follows
-    every curve; a delay's fast phase rotation is refined only where ``|L|`` is large enough
-    for ``1 + L`` to turn. ``marginal``: the curve passes within 1e-12 of -1 or could not be
+    One adaptive grid shared by the members: intervals are halved (in log omega, all at once, at
+    most 16 times) until every member's phase step of ``1 + L`` is below 0.3 rad, so the unwrapped
+    phase follows every curve (a delay's fast phase rotation is refined only where ``|L|`` is
+    large enough for ``1 + L`` to turn), and, until the grid has grown :data:`LOOP_GROWTH`-fold,
+    also where ``L`` changes much faster than around it (:func:`fast_loop_intervals`: a sharp
+    mode seen on its skirts). ``marginal``: the curve passes within 1e-12 of -1 or could not be
     resolved (members counted unstable).
     """
     lo_c, hi_c = (corners.min(), corners.max()) if corners.size else (1.0, 1.0)
@@ -364,10 +382,12 @@ def _nyquist_family(
         worst = int(np.argmax(tail))
         raise ValueError(f"the loop does not roll off: |L(j {w[-1]:.3g})| = {tail[worst]:.3g} for member {worst}; "
                          "the Nyquist count needs |L| < 0.5 at the top of the grid (raise omega_range)")
+    n_start = w.size
     for _ in range(16):
         step = np.abs(np.angle(f[:, 1:] / f[:, :-1]))
-        # where 1 + L turns, and where L itself moves fast (a sharp mode seen on its skirts)
-        big = np.any(step > 0.3, axis=0) | np.any(fast_loop_intervals(f - 1.0), axis=0)
+        big = np.any(step > 0.3, axis=0)
+        if w.size < LOOP_GROWTH * n_start:  # and where L itself moves fast (a sharp mode's skirts)
+            big |= np.any(fast_loop_intervals(w, f - 1.0), axis=0)
         if not big.any():
             break
         mids = np.sqrt(w[:-1][big] * w[1:][big])
