@@ -729,7 +729,8 @@ def test_barrier_grid_of_a_frequency_response_plant_resolves_a_sharp_mode_around
     unstable ones (to grade them)."""
     from trilayer.runtime import qft
     from trilayer.runtime.qft.bound_table import BoundTable
-    from trilayer.runtime.qft.merit import START_LOOP_STEP, winding_count
+    from trilayer.runtime.qft.barrier_grid import START_LOOP_STEP
+    from trilayer.runtime.qft.merit import winding_count
     from trilayer.runtime.qft.shaping_problem import ShapingProblem
 
     plant_tf, response = _two_mode_plant(100.0, 0.002)

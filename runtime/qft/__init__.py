@@ -32,6 +32,7 @@ module                  concept
 ``stability``           closed-loop stability of a family or a nominal plant
 ``bound_table``         the bounds as one array table (the loop shaper's margins)
 ``merit``               the loop shaper's vectorised merit and stability barrier
+``barrier_grid``        the frequencies the barrier's Nyquist count is sampled on
 ``shaping_problem``     the loop shaper's problem: cost of feedback, gain scan, stability tests
 ``lp_cut``              the loop shaper's LP first cut
 ``shaping_verdict``     the loop shaper's verified result (:class:`LoopShapeResult`)
@@ -90,6 +91,7 @@ from .delay import *  # noqa: F401,F403
 from .stability import *  # noqa: F401,F403
 from .bound_table import *  # noqa: F401,F403
 from .merit import *  # noqa: F401,F403
+from .barrier_grid import *  # noqa: F401,F403
 from .shaping_problem import *  # noqa: F401,F403
 from .lp_cut import *  # noqa: F401,F403
 from .shaping_verdict import *  # noqa: F401,F403
@@ -115,7 +117,7 @@ from .nichols_plots import *  # noqa: F401,F403
 from .family_plots import *  # noqa: F401,F403
 from .shaping_page import *  # noqa: F401,F403
 from .gallery import *  # noqa: F401,F403
-from . import (bound_checks, bound_table, bound_type, boundaries, box_plants, cancellation, certify,
+from . import (barrier_grid, bound_checks, bound_table, bound_type, boundaries, box_plants, cancellation, certify,
                checks, closed_loop_bounds, controller, delay, delay_simulation, design_check,
                discretisation, element_base, elements, enclosures, families, family_evaluator,
                family_plots, frequency_checks, gallery, general_bounds, general_specs, hardware_specs,
@@ -128,7 +130,7 @@ from . import (bound_checks, bound_table, bound_type, boundaries, box_plants, ca
 MODULES = (validation, interval, boundaries, templates, spec_base, specs, general_specs, tracking_specs,
            interval_sets, bound_checks, bound_type, general_bounds, closed_loop_bounds, tracking_bounds,
            horowitz, element_base, elements, controller, realisation, family_evaluator, plant_families,
-           families, delay, stability, bound_table, merit, shaping_problem, lp_cut, shaping_verdict,
+           families, delay, stability, bound_table, merit, barrier_grid, shaping_problem, lp_cut, shaping_verdict,
            loopshape, iteration, prefilter, discretisation, time_signals, simulation, time_metrics,
            delay_simulation, frequency_checks, design_check, checks, real_intervals, enclosures, box_plants,
            certify, hardware_specs, cancellation, nichols_chart, nichols_plots, family_plots, plots,

@@ -21,8 +21,8 @@ import numpy as np
 from .bound_table import BoundTable
 from .controller import Controller
 from .elements import Gain
-from .merit import (LoopMerit, ParametricController, damping_floor, loop_resolved_grid, nyquist_grid, origin_poles_of,
-                    rhp_poles_of, winding_count)
+from .barrier_grid import loop_resolved_grid, nyquist_grid
+from .merit import LoopMerit, ParametricController, damping_floor, origin_poles_of, rhp_poles_of, winding_count
 from .realisation import series, state_space_arrays, unity_feedback_matrix, well_scaled_realisation
 from .stability import closed_loop_stability
 from .validation import check_real, nominal_response
