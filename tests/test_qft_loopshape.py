@@ -776,3 +776,15 @@ def test_barrier_grid_of_a_frequency_response_plant_resolves_a_sharp_mode_around
     merit.param.prepare(np.concatenate([omega, merit.cost_omega, prob.w_nyq]))
     stable0, resolved0 = grid_count(prob.w_nyq, prob.p0_nyq)
     assert np.any(resolved0 & stable0 & ~by_poles)
+
+
+def test_log_midpoints_halve_flagged_intervals_and_skip_adjacent_floats():
+    """stability.log_midpoints: the geometric mean of each flagged interval, none for an
+    interval between adjacent floats (sqrt rounds onto an end there), so the Nyquist
+    refinements never insert a point twice."""
+    from trilayer.runtime.qft.stability import log_midpoints
+
+    w = np.array([1.0, 4.0, np.nextafter(4.0, 5.0), 100.0, 400.0])
+    got = log_midpoints(w, np.array([True, True, False, True]))
+    np.testing.assert_allclose(got, [2.0, 200.0], rtol=1e-15)
+    assert log_midpoints(w, np.zeros(4, bool)).size == 0

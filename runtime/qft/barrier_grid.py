@@ -17,7 +17,7 @@ import numpy as np
 
 from .controller import Controller
 from .merit import FREQUENCY_SPAN
-from .stability import fast_loop_intervals
+from .stability import fast_loop_intervals, log_midpoints
 
 # (internal to the loop shaper, as merit.py's grid was: nothing for the qft namespace)
 __all__: list[str] = []
@@ -108,10 +108,7 @@ def loop_resolved_grid(omega: np.ndarray, p0: np.ndarray, plant: Callable[[np.nd
         with np.errstate(divide="ignore", invalid="ignore"):
             turn = np.abs(np.angle((1.0 + loop[1:]) / (1.0 + loop[:-1]))) > max_step
         turn |= fast_loop_intervals(w, loop)
-        if not turn.any():
-            break
-        mid = np.sqrt(w[:-1][turn] * w[1:][turn])
-        mid = mid[(mid > w[:-1][turn]) & (mid < w[1:][turn])]  # (adjacent floats have none)
+        mid = log_midpoints(w, turn)
         if not mid.size:
             break
         order = np.argsort(np.concatenate([w, mid]), kind="stable")

@@ -14,9 +14,9 @@ parameter vectors at once, without building element objects:
 * :class:`LoopMerit` is the merit ``log10(cost) + 10 sum(v) + sum(v**2)`` (``v`` the bound
   shortfalls in dB below the safety margin) of each candidate, plus a stability barrier that
   works for every plant kind: the Nyquist count ``Z = N + P`` of the nominal loop on a fixed
-  dense grid (:mod:`~trilayer.runtime.qft.barrier_grid`; vectorised over the batch). Candidates whose count is unresolved on that grid
-  (a phase step of ``1 + L0`` above ``1.5`` rad) are decided by an exact callback
-  (closed-loop eigenvalues or the adaptive Nyquist test).
+  dense grid (:mod:`~trilayer.runtime.qft.barrier_grid`; vectorised over the batch). Candidates
+  whose count is unresolved on that grid (a phase step of ``1 + L0`` above ``1.5`` rad) are
+  decided by an exact callback (closed-loop eigenvalues or the adaptive Nyquist test).
 
 Its gradient (:meth:`LoopMerit.value_and_gradient`) is a forward difference in the log
 parameters, evaluated as one batch of ``n + 1`` candidates.

@@ -293,6 +293,27 @@ def fast_loop_intervals(omega: np.ndarray, loop: np.ndarray) -> np.ndarray:
     return (chord > LOOP_STEP * m) & (m > LOOP_FLOOR) & (rate > LOOP_JUMP * slower)
 
 
+def log_midpoints(omega: np.ndarray, flagged: np.ndarray) -> np.ndarray:
+    """The log-midpoints ``sqrt(omega[k] omega[k+1])`` of the flagged intervals of a grid, leaving
+    out those that round onto an end (an interval between adjacent floats cannot be halved).
+
+    Parameters
+    ----------
+    omega : numpy.ndarray
+        Increasing frequencies ``(n,)``.
+    flagged : numpy.ndarray of bool
+        ``(n - 1,)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Increasing new points, strictly inside their intervals.
+    """
+    lo, hi = omega[:-1][flagged], omega[1:][flagged]
+    mid = np.sqrt(lo * hi)
+    return mid[(mid > lo) & (mid < hi)]
+
+
 def _nyquist(
     controller: Any,
     plant: Callable[[np.ndarray], np.ndarray],
@@ -388,9 +409,9 @@ def _nyquist_family(
         big = np.any(step > 0.3, axis=0)
         if w.size < LOOP_GROWTH * n_start:  # and where L itself moves fast (a sharp mode's skirts)
             big |= np.any(fast_loop_intervals(w, f - 1.0), axis=0)
-        if not big.any():
+        mids = log_midpoints(w, big)
+        if not mids.size:
             break
-        mids = np.sqrt(w[:-1][big] * w[1:][big])
         f_mid = one_plus_loop(mids)
         order = np.argsort(np.concatenate([w, mids]), kind="stable")
         w = np.concatenate([w, mids])[order]
